@@ -1,0 +1,254 @@
+"""Basis actions: the controllers among which the learner chooses.
+
+Why the controllers are split this way. Drake's explicit `PidController` was unstable on the
+distal phalanges (inertia about 2e-6 kg·m²) at 1–2 ms steps, while the plant's own joint PD,
+solved implicitly inside SAP, is stable at any gain. So every basis action is a controller
+system that acts at the control rate (10 ms by default): from the measured hand and object
+state and the current command it computes the next command, a desired joint position and
+velocity for each of the hand's 24 actuators. The `HandCommander` feeds the selected action's
+command to the plant's implicit PD (the P and D terms, every plant step, in C++), and adds the
+I term itself: it integrates the palm's position error and feeds it forward as actuation, so
+the palm holds up the object's weight without sagging. No Python runs at plant steps: the
+commander's outputs are its discrete state.
+"""
+
+import math
+
+import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from grasp import hand
+
+N_ACTUATORS = len(hand.HAND_JOINTS)
+PALM = slice(0, 3)
+WRIST = 3
+
+
+class UnknownActionError(ValueError):
+    """An action name that is not a basis action."""
+
+
+# The basis actions, in the order of the `action` input's integer values.
+FINGER_ACTIONS = ("open", "close", "adduct", "abduct", "pinch")
+# Palm moves in the palm's heading: forward is toward the fingertips, left toward the thumb
+# (a right hand, palm down), all horizontal.
+PALM_MOVES = {
+    "lift": (0.0, 0.0, 1.0),
+    "lower": (0.0, 0.0, -1.0),
+    "forward": (1.0, 0.0, 0.0),
+    "back": (-1.0, 0.0, 0.0),
+    "left": (0.0, 1.0, 0.0),
+    "right": (0.0, -1.0, 0.0),
+}
+WRIST_TURNS = {"turn_ccw": 1.0, "turn_cw": -1.0}
+ACTION_NAMES = ("hold",) + FINGER_ACTIONS + ("approach",) + tuple(PALM_MOVES) + tuple(WRIST_TURNS)
+
+
+def action_index(name: str) -> int:
+    try:
+        return ACTION_NAMES.index(name)
+    except ValueError:
+        raise UnknownActionError(f"unknown action {name!r}: expected one of "
+                                 f"{', '.join(ACTION_NAMES)}") from None
+
+
+def _step_toward(current, goal, max_step):
+    """Moves `current` toward `goal` by at most `max_step` per element; returns (new, rate)."""
+    delta = np.clip(goal - current, -max_step, max_step)
+    return current + delta, delta
+
+
+class BasisAction(LeafSystem):
+    """One basis action as a controller system.
+
+    Inputs: `command` (the current desired positions and velocities, 2 x 24), `hand_state`
+    (measured q, v of the hand), `object_state` (the object's q, v as the plant gives them).
+    Output: `next_command`, the command one control period later under this action. Evaluated
+    only by the commander's periodic update, and only while this action is selected.
+    """
+
+    def __init__(self, name, law, period_s, q_lower, q_upper, max_palm_lead_m):
+        super().__init__()
+        self.set_name(f"action_{name}")
+        self.action_name = name
+        self._law = law
+        self._dt = period_s
+        self._q_lower, self._q_upper = q_lower, q_upper
+        self._max_lead = max_palm_lead_m
+        self._command_port = self.DeclareVectorInputPort(name="command", size=2 * N_ACTUATORS)
+        self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N_ACTUATORS)
+        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self.DeclareVectorOutputPort("next_command", 2 * N_ACTUATORS, self._calc)
+
+    def _calc(self, context, output):
+        command = self._command_port.Eval(context)
+        q_d, _ = command[:N_ACTUATORS].copy(), command[N_ACTUATORS:]
+        hand_state = self._hand_port.Eval(context)
+        q_next = self._law(q_d, hand_state, lambda: self._object_port.Eval(context), self._dt)
+        q_next = np.clip(q_next, self._q_lower, self._q_upper)
+        # The palm's target may lead the palm by a bounded distance, so that pushing against
+        # the table or an object cannot build up an unbounded force.
+        q_meas = hand_state[:N_ACTUATORS]
+        q_next[PALM] = np.clip(q_next[PALM], q_meas[PALM] - self._max_lead,
+                               q_meas[PALM] + self._max_lead)
+        v_next = (q_next - q_d) / self._dt
+        output.SetFromVector(np.concatenate([q_next, v_next]))
+
+
+def hold_law(q_d, hand_state, object_state, dt):
+    return q_d
+
+
+def posture_law(posture_indices, posture_goals, speed_rad_per_s):
+    def law(q_d, hand_state, object_state, dt):
+        q = q_d.copy()
+        q[posture_indices], _ = _step_toward(q[posture_indices], posture_goals,
+                                             speed_rad_per_s * dt)
+        return q
+    return law
+
+
+def palm_move_law(direction_H, speed_m_per_s):
+    """Moves the palm target along a direction given in the hand's heading frame H."""
+    direction_H = np.asarray(direction_H, dtype=float)
+
+    def law(q_d, hand_state, object_state, dt):
+        q = q_d.copy()
+        R_WH = RotationMatrix.MakeZRotation(q_d[WRIST])
+        q[PALM] += R_WH.multiply(direction_H) * speed_m_per_s * dt
+        return q
+    return law
+
+
+def wrist_turn_law(sign, speed_rad_per_s):
+    def law(q_d, hand_state, object_state, dt):
+        q = q_d.copy()
+        q[WRIST] += sign * speed_rad_per_s * dt
+        return q
+    return law
+
+
+def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
+                 speed_m_per_s):
+    """Brings the grasp centre over the object's centre of mass and the palm face onto its top.
+
+    While the grasp centre is more than `align_tolerance_m` away horizontally, the palm does not
+    descend (and climbs to `safe_height_m` above the landing height), so an approach from beside
+    the object goes over it rather than through it.
+    """
+    corners_B = np.asarray(corners_B)
+    p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
+
+    def law(q_d, hand_state, object_state, dt):
+        x = object_state()
+        quaternion = x[:4] / np.linalg.norm(x[:4])
+        R_WO = RotationMatrix(Quaternion(quaternion)).matrix()
+        corners_W = corners_B @ R_WO.T + x[4:7]
+        centre_xy = (R_WO @ p_BoBcm_B + x[4:7])[:2]
+        top_z = corners_W[:, 2].max()
+        X_WP = hand.palm_pose(q_d[:4])
+        p_WG = X_WP.multiply(p_PG)
+        landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
+        goal = q_d[PALM].copy()
+        goal[:2] += centre_xy - p_WG[:2]
+        if np.linalg.norm(goal[:2] - q_d[:2]) > align_tolerance_m:
+            goal[2] = max(q_d[2], landing_z + safe_height_m)
+        else:
+            goal[2] = landing_z
+        error = goal - q_d[PALM]
+        distance = np.linalg.norm(error)
+        step = min(distance, speed_m_per_s * dt)
+        q = q_d.copy()
+        if distance > 0:
+            q[PALM] += error / distance * step
+        return q
+    return law
+
+
+def make_action_laws(controller_config, corners_B, p_BoBcm_B):
+    """The control law of each basis action, by name."""
+    c = controller_config
+    laws = {"hold": hold_law}
+    joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
+    for name in FINGER_ACTIONS:
+        posture = c.postures.get(name)
+        if posture is None:
+            raise UnknownActionError(f"controller.postures has no posture {name!r}")
+        for joint in posture:
+            if joint not in joint_index or joint in hand.PALM_JOINTS:
+                raise UnknownActionError(
+                    f"controller.postures.{name}: unknown finger joint {joint!r}")
+        indices = np.array([joint_index[j] for j in posture], dtype=int)
+        goals = np.array([posture[j] for j in posture])
+        laws[name] = posture_law(indices, goals, c.finger_speed_rad_per_s)
+    laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.P_PG, c.approach_clearance_m,
+                                    c.approach_align_tolerance_m, c.approach_safe_height_m,
+                                    c.palm_speed_m_per_s)
+    for name, direction in PALM_MOVES.items():
+        laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
+    for name, sign in WRIST_TURNS.items():
+        laws[name] = wrist_turn_law(sign, c.wrist_speed_rad_per_s)
+    assert tuple(laws) == ACTION_NAMES
+    return laws
+
+
+class HandCommander(LeafSystem):
+    """Selects the basis action named by the `action` input and holds its command.
+
+    Every control period it asks the selected action for the next command, stores it, and
+    integrates the palm joints' position error into a feed-forward actuation (the PID's I term;
+    the plant solves P and D implicitly). Outputs are state, so the plant reads them at every
+    step without calling Python.
+
+    Inputs: `action` (one integer, an index into ACTION_NAMES), `hand_state`, and one
+    `action_<name>` input per basis action. Outputs: `desired_state` (q_d, v_d for the plant's
+    PD), `feedforward` (actuation, N or N·m), `active_action`.
+    """
+
+    def __init__(self, period_s, q_start, palm_ki_gain, effort_limits):
+        super().__init__()
+        self.set_name("hand_commander")
+        self._dt = period_s
+        self._ki = np.asarray(palm_ki_gain, dtype=float)  # N/(m·s) or N·m/(rad·s), palm joints
+        self._effort = np.asarray(effort_limits, dtype=float)
+        self._action_port = self.DeclareVectorInputPort(name="action", size=1)
+        self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N_ACTUATORS)
+        self._proposal_ports = [
+            self.DeclareVectorInputPort(name=f"action_{name}", size=2 * N_ACTUATORS)
+            for name in ACTION_NAMES]
+        start = np.concatenate([np.asarray(q_start, dtype=float), np.zeros(N_ACTUATORS)])
+        self._command_index = self.DeclareDiscreteState(BasicVector(start))
+        self._feedforward_index = self.DeclareDiscreteState(N_ACTUATORS)
+        self._integral_index = self.DeclareDiscreteState(4)
+        self._active_index = self.DeclareDiscreteState(BasicVector([-1.0]))
+        self.DeclareStateOutputPort("desired_state", self._command_index)
+        self.DeclareStateOutputPort("feedforward", self._feedforward_index)
+        self.DeclareStateOutputPort("active_action", self._active_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+
+    def selected_action(self, context) -> int:
+        value = float(self._action_port.Eval(context)[0])
+        index = int(round(value))
+        if not (math.isfinite(value) and abs(value - index) < 1e-9
+                and 0 <= index < len(ACTION_NAMES)):
+            raise ValueError(f"action input must be an integer in [0, {len(ACTION_NAMES)}), "
+                             f"got {value}")
+        return index
+
+    def _update(self, context, discrete_state):
+        index = self.selected_action(context)
+        command = self._proposal_ports[index].Eval(context)
+        discrete_state.set_value(self._command_index, command)
+        q_palm = self._hand_port.Eval(context)[:4]
+        integral = context.get_discrete_state(self._integral_index).get_value().copy()
+        integral += (command[:4] - q_palm) * self._dt
+        # Anti-windup: the I term never asks for more than the actuator can give.
+        limit = np.divide(self._effort[:4], self._ki, out=np.full(4, np.inf), where=self._ki > 0)
+        integral = np.clip(integral, -limit, limit)
+        discrete_state.set_value(self._integral_index, integral)
+        feedforward = np.zeros(N_ACTUATORS)
+        feedforward[:4] = self._ki * integral
+        discrete_state.set_value(self._feedforward_index, feedforward)
+        discrete_state.set_value(self._active_index, [float(index)])

@@ -1,0 +1,138 @@
+"""Configuration of the grasping diagram: typed dataclasses loaded from YAML.
+
+Every field with a physical unit says it in its name. `load_config` reads a YAML file over the
+committed defaults (`grasp/configs/default.yaml`) with `pydrake.common.yaml.yaml_load_typed`,
+then checks ranges, so that a bad value stops with a message naming the field.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, malformed or out of range."""
+
+
+def _default_plant():
+    # Point contact: hydroelastic capsules ran about 8 times slower for the same grasps.
+    # 'lagged' is Drake's default SAP-family approximation; TAMSI is deprecated.
+    return MultibodyPlantConfig(time_step=0.001, contact_model="point",
+                                discrete_contact_approximation="lagged")
+
+
+@dataclass
+class GainsConfig:
+    """PD(+I) gains of one joint group. kp is in N/m (prismatic) or N·m/rad (revolute).
+
+    The damping is derived from physics, kd = 2 ζ sqrt(kp M), where M is the joint's effective
+    inertia (the diagonal of the mass matrix at the start posture), so that each joint is
+    damped at the same ratio whatever the size of its link.
+    """
+
+    kp: float = 1.0
+    damping_ratio: float = 1.0
+    ki_per_s: float = 0.0  # integral gain as a multiple of kp: I term = kp * ki_per_s * ∫e dt
+
+
+@dataclass
+class ControllerConfig:
+    """The basis-action controllers."""
+
+    # Python controllers act at this rate; the plant's implicit PD acts at every step.
+    control_period_s: float = 0.01
+    palm: GainsConfig = field(default_factory=lambda: GainsConfig(
+        kp=3000.0, damping_ratio=1.0, ki_per_s=4.0))
+    wrist: GainsConfig = field(default_factory=lambda: GainsConfig(kp=20.0, damping_ratio=1.0))
+    finger: GainsConfig = field(default_factory=lambda: GainsConfig(kp=1.0, damping_ratio=1.0))
+    palm_speed_m_per_s: float = 0.12
+    wrist_speed_rad_per_s: float = 1.5
+    finger_speed_rad_per_s: float = 3.0
+    # The approach puts the object's centre under the grasp centre and the palm face this far
+    # above the object's top.
+    approach_clearance_m: float = 0.004
+    # Beyond this horizontal distance from the object the approach moves at a safe height.
+    approach_align_tolerance_m: float = 0.01
+    approach_safe_height_m: float = 0.03
+    # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
+    postures: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+@dataclass
+class SceneConfig:
+    """What is on the table and where the hand starts."""
+
+    object: str = "box"  # a shipped object's name, or a path to an SDF file with one free body
+    object_xy_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    object_yaw_rad: float = 0.0
+    palm_start_xyz_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.2])
+    wrist_start_rad: float = 0.0
+    start_posture: str = "open"
+    # The arm that carries the hand is not modelled; it holds the hand's own weight.
+    hand_gravity: bool = False
+
+
+@dataclass
+class GraspConfig:
+    plant: MultibodyPlantConfig = field(default_factory=_default_plant)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+
+
+def _check_positive(name, value):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name} must be a positive number, got {value!r}")
+
+
+def validate(config: GraspConfig) -> GraspConfig:
+    """Checks ranges that the YAML schema cannot express; returns the config."""
+    _check_positive("plant.time_step", config.plant.time_step)
+    c = config.controller
+    _check_positive("controller.control_period_s", c.control_period_s)
+    if c.control_period_s < config.plant.time_step:
+        raise ConfigError("controller.control_period_s must be at least plant.time_step, got "
+                          f"{c.control_period_s} < {config.plant.time_step}")
+    for group in ("palm", "wrist", "finger"):
+        gains = getattr(c, group)
+        _check_positive(f"controller.{group}.kp", gains.kp)
+        _check_positive(f"controller.{group}.damping_ratio", gains.damping_ratio)
+        if gains.ki_per_s < 0:
+            raise ConfigError(f"controller.{group}.ki_per_s must be >= 0, got {gains.ki_per_s}")
+    for name in ("palm_speed_m_per_s", "wrist_speed_rad_per_s", "finger_speed_rad_per_s",
+                 "approach_align_tolerance_m"):
+        _check_positive(f"controller.{name}", getattr(c, name))
+    s = config.scene
+    if len(s.object_xy_m) != 2:
+        raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
+    if len(s.palm_start_xyz_m) != 3:
+        raise ConfigError(
+            f"scene.palm_start_xyz_m must have 3 values, got {len(s.palm_start_xyz_m)}")
+    if s.start_posture not in c.postures:
+        raise ConfigError(f"scene.start_posture {s.start_posture!r} is not one of the postures "
+                          f"{sorted(c.postures)}")
+    return config
+
+
+def load_config(path=None) -> GraspConfig:
+    """Loads the committed defaults, then the YAML file at `path` over them."""
+    config = _load_yaml(DEFAULT_CONFIG, GraspConfig())
+    if path is not None:
+        config = _load_yaml(Path(path), config)
+    return validate(config)
+
+
+def _load_yaml(path: Path, defaults: GraspConfig) -> GraspConfig:
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such config file")
+    try:
+        return yaml_load_typed(schema=GraspConfig, filename=str(path), defaults=defaults)
+    except (RuntimeError, ValueError, TypeError) as e:
+        # yaml_load_typed reports unknown fields and type errors; keep its words, add the file.
+        message = " ".join(str(e).split())
+        raise ConfigError(f"{path}: {message}") from None

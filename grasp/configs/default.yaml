@@ -1,0 +1,96 @@
+# The committed defaults of the grasping diagram (see grasp/config.py for each field).
+# Angles in radians, lengths in metres, times in seconds.
+plant:
+  time_step: 0.001
+  contact_model: point
+  discrete_contact_approximation: lagged
+controller:
+  control_period_s: 0.01
+  palm: {kp: 3000.0, damping_ratio: 1.0, ki_per_s: 4.0}
+  wrist: {kp: 20.0, damping_ratio: 1.0, ki_per_s: 0.0}
+  finger: {kp: 1.0, damping_ratio: 1.0, ki_per_s: 0.0}
+  palm_speed_m_per_s: 0.12
+  wrist_speed_rad_per_s: 1.5
+  finger_speed_rad_per_s: 3.0
+  approach_clearance_m: 0.004
+  approach_align_tolerance_m: 0.01
+  approach_safe_height_m: 0.03
+  # Finger postures that the finger actions drive toward. A posture names only the joints it
+  # moves; the others keep their targets.
+  postures:
+    open:
+      thumb_abd: 0.60
+      thumb_flex1: -0.90
+      thumb_flex2: 0.10
+      thumb_flex3: 0.10
+      index_abd: -0.08
+      middle_abd: -0.02
+      ring_abd: 0.03
+      little_abd: 0.10
+      index_flex1: 0.0
+      index_flex2: 0.10
+      index_flex3: 0.05
+      middle_flex1: 0.0
+      middle_flex2: 0.10
+      middle_flex3: 0.05
+      ring_flex1: 0.0
+      ring_flex2: 0.10
+      ring_flex3: 0.05
+      little_flex1: 0.0
+      little_flex2: 0.10
+      little_flex3: 0.05
+    close:
+      thumb_abd: 0.10
+      thumb_flex1: 0.80
+      thumb_flex2: 0.40
+      thumb_flex3: 0.30
+      index_flex1: 1.20
+      index_flex2: 1.40
+      index_flex3: 1.00
+      middle_flex1: 1.20
+      middle_flex2: 1.40
+      middle_flex3: 1.00
+      ring_flex1: 1.20
+      ring_flex2: 1.40
+      ring_flex3: 1.00
+      little_flex1: 1.20
+      little_flex2: 1.40
+      little_flex3: 1.00
+    adduct:
+      thumb_abd: 0.0
+      index_abd: 0.0
+      middle_abd: 0.0
+      ring_abd: 0.0
+      little_abd: 0.0
+    abduct:
+      thumb_abd: 1.50
+      index_abd: -0.30
+      middle_abd: -0.10
+      ring_abd: 0.10
+      little_abd: 0.30
+    pinch:
+      thumb_abd: 0.35
+      thumb_flex1: 0.50
+      thumb_flex2: 0.50
+      thumb_flex3: 0.40
+      index_abd: 0.0
+      index_flex1: 0.90
+      index_flex2: 0.90
+      index_flex3: 0.50
+      middle_flex1: 1.50
+      middle_flex2: 1.60
+      middle_flex3: 1.20
+      ring_flex1: 1.50
+      ring_flex2: 1.60
+      ring_flex3: 1.20
+      little_flex1: 1.50
+      little_flex2: 1.60
+      little_flex3: 1.20
+scene:
+  object: box
+  object_xy_m: [0.0, 0.0]
+  object_yaw_rad: 0.0
+  palm_start_xyz_m: [0.0, 0.0, 0.2]
+  wrist_start_rad: 0.0
+  start_posture: open
+  hand_gravity: false

@@ -1,0 +1,167 @@
+"""Builds the grasping diagram: plant and scene graph, hand, table, one object, basis actions.
+
+`make_grasp_diagram` returns a `GraspDiagram` with handles to what callers need. The diagram's
+exported ports, by name:
+- input `action`: the index of the basis action that drives the hand (see actions.ACTION_NAMES);
+- output `state`: the 29-D state in the palm frame (state.STATE_NAMES);
+- outputs `contact_results`, `joint_torques` (the actuation actually applied to the hand's 24
+  actuators, PD included, N or N·m), `hand_state`, `object_state`, `desired_state`,
+  `active_action`.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+
+from grasp import actions, hand
+from grasp.config import GraspConfig
+from grasp.objects import (ObjectSource, add_package, collision_box_corners, package_url,
+                           place_object, resolve_object, the_free_body)
+from grasp.state import GraspStateObserver
+
+
+@dataclass
+class GraspDiagram:
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: object
+    config: GraspConfig
+    hand_instance: object
+    object_instance: object
+    object_body: object
+    object_source: ObjectSource
+    object_corners_B: np.ndarray  # bounding-box corners of the object's collision geometry
+    commander: actions.HandCommander
+    visualizer: object = None
+    meshcat: Meshcat = None
+
+    def plant_context(self, context: Context) -> Context:
+        return self.plant.GetMyContextFromRoot(context)
+
+    def object_mass_kg(self, context: Context = None) -> float:
+        if context is None:
+            return self.object_body.default_mass()
+        return self.object_body.get_mass(self.plant_context(context))
+
+
+def _posture_positions(config: GraspConfig, name: str) -> dict:
+    posture = dict(config.controller.postures["open"])
+    posture.update(config.controller.postures[name])
+    return posture
+
+
+def start_positions(config: GraspConfig) -> np.ndarray:
+    """The hand's 24 joint positions at the start: palm pose and the start posture."""
+    s = config.scene
+    q = np.zeros(len(hand.HAND_JOINTS))
+    q[:3] = s.palm_start_xyz_m
+    q[3] = s.wrist_start_rad
+    for joint, angle in _posture_positions(config, s.start_posture).items():
+        q[hand.HAND_JOINTS.index(joint)] = angle
+    return q
+
+
+def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
+                       meshcat: Meshcat = None) -> GraspDiagram:
+    """Builds the diagram; `meshcat` is optional, so that the same builder runs headless."""
+    if object_source is None:
+        object_source = resolve_object(config.scene.object)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(config.plant, builder)
+    parser = Parser(plant)
+    parser.SetAutoRenaming(True)
+    add_package(parser)
+    (hand_instance,) = parser.AddModels(url=package_url("hand.sdf"))
+    (table_instance,) = parser.AddModels(url=package_url("table.sdf"))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table_instance))
+    object_instances = object_source.add_to(parser)
+    if not config.scene.hand_gravity:
+        plant.set_gravity_enabled(hand_instance, False)
+
+    joints = [plant.GetJointByName(name, hand_instance) for name in hand.HAND_JOINTS]
+    actuators = [plant.GetJointActuatorByName(name, hand_instance)
+                 for name in hand.HAND_JOINTS]
+    q_start = start_positions(config)
+    for joint, q in zip(joints, q_start):
+        joint.set_default_positions([q])
+    plant.Finalize()
+
+    object_body = the_free_body(plant, object_instances, object_source)
+    place_object(plant, object_body, plant.GetDefaultFloatingBaseBodyPose(object_body),
+                 config.scene.object_xy_m, config.scene.object_yaw_rad)
+    _set_gains(plant, config, joints, actuators)
+
+    corners_B = collision_box_corners(plant, scene_graph, object_body)
+    object_instance = object_body.model_instance()
+    c = config.controller
+    q_lower = np.array([j.position_lower_limits()[0] for j in joints])
+    q_upper = np.array([j.position_upper_limits()[0] for j in joints])
+    laws = actions.make_action_laws(c, corners_B, object_body.default_com())
+    effort = np.array([a.effort_limit() for a in actuators])
+    palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
+    commander = builder.AddSystem(actions.HandCommander(c.control_period_s, q_start, palm_ki,
+                                                        effort))
+    hand_state = plant.get_state_output_port(hand_instance)
+    object_state = plant.get_state_output_port(object_instance)
+    # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
+    max_lead_m = min(0.02, effort[0] / c.palm.kp)
+    for index, name in enumerate(actions.ACTION_NAMES):
+        system = builder.AddSystem(actions.BasisAction(name, laws[name], c.control_period_s,
+                                                       q_lower, q_upper, max_lead_m))
+        builder.Connect(commander.GetOutputPort("desired_state"), system.GetInputPort("command"))
+        builder.Connect(hand_state, system.GetInputPort("hand_state"))
+        builder.Connect(object_state, system.GetInputPort("object_state"))
+        builder.Connect(system.GetOutputPort("next_command"),
+                        commander.GetInputPort(f"action_{name}"))
+    builder.Connect(hand_state, commander.GetInputPort("hand_state"))
+    builder.Connect(commander.GetOutputPort("desired_state"),
+                    plant.get_desired_state_input_port(hand_instance))
+    builder.Connect(commander.GetOutputPort("feedforward"),
+                    plant.get_actuation_input_port(hand_instance))
+
+    observer = builder.AddSystem(GraspStateObserver(object_body.default_com()))
+    builder.Connect(hand_state, observer.GetInputPort("hand_state"))
+    builder.Connect(object_state, observer.GetInputPort("object_state"))
+
+    builder.ExportInput(commander.GetInputPort("action"), "action")
+    builder.ExportOutput(observer.GetOutputPort("state"), "state")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(plant.get_net_actuation_output_port(hand_instance), "joint_torques")
+    builder.ExportOutput(hand_state, "hand_state")
+    builder.ExportOutput(object_state, "object_state")
+    builder.ExportOutput(commander.GetOutputPort("desired_state"), "desired_state")
+    builder.ExportOutput(commander.GetOutputPort("active_action"), "active_action")
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+    diagram = builder.Build()
+    diagram.set_name("grasp")
+    return GraspDiagram(diagram=diagram, plant=plant, scene_graph=scene_graph, config=config,
+                        hand_instance=hand_instance, object_instance=object_instance,
+                        object_body=object_body, object_source=object_source,
+                        object_corners_B=corners_B, commander=commander,
+                        visualizer=visualizer, meshcat=meshcat)
+
+
+def _set_gains(plant, config: GraspConfig, joints, actuators):
+    """kp from config; kd = 2 ζ sqrt(kp M) with M the joint's effective inertia at the start."""
+    context = plant.CreateDefaultContext()
+    mass_matrix = plant.CalcMassMatrix(context)
+    c = config.controller
+    for joint, actuator in zip(joints, actuators):
+        if joint.name() in ("palm_x", "palm_y", "palm_z"):
+            gains = c.palm
+        elif joint.name() == "wrist_yaw":
+            gains = c.wrist
+        else:
+            gains = c.finger
+        m = mass_matrix[joint.velocity_start(), joint.velocity_start()]
+        kd = 2.0 * gains.damping_ratio * np.sqrt(gains.kp * m)
+        actuator.set_controller_gains(PdControllerGains(p=gains.kp, d=kd))

@@ -1,0 +1,35 @@
+"""Names and frames of the hand model (models/hand.sdf).
+
+The palm frame P: origin at the palm's centre, x from the wrist toward the finger roots, y from
+the thumb side toward the little finger, z out of the grasping face. With the wrist at yaw ψ
+and the palm carriage at (x, y, z), X_WP = [Rz(ψ) Rx(π), (x, y, z)]: the palm faces down.
+"""
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+DIGITS = ("thumb", "index", "middle", "ring", "little")
+FINGERS = DIGITS[1:]
+PALM_JOINTS = ("palm_x", "palm_y", "palm_z", "wrist_yaw")
+# A digit's base is a universal joint (abd, flex1); flex2 and flex3 are hinges.
+DIGIT_JOINT_SUFFIXES = ("abd", "flex1", "flex2", "flex3")
+DIGIT_JOINTS = tuple(f"{d}_{s}" for d in DIGITS for s in DIGIT_JOINT_SUFFIXES)
+# One actuator per joint, in the order of the SDF (and of the plant's actuation vector).
+HAND_JOINTS = PALM_JOINTS + DIGIT_JOINTS
+FINGER_SEGMENTS = tuple(f"{d}_{k}" for d in DIGITS for k in (1, 2, 3))
+HAND_BODIES = ("palm",) + FINGER_SEGMENTS
+TIP_SEGMENTS = tuple(f"{d}_3" for d in DIGITS)
+
+PALM_HALF_THICKNESS_M = 0.0125
+# The grasp centre in P: midway between the thumb's and the fingers' roots, 3 cm out of the face.
+# The approach puts the object under it; the reward's Rp measures the distance to it.
+P_PG = np.array([0.0, 0.0, PALM_HALF_THICKNESS_M + 0.03])
+
+_R_CP = RotationMatrix.MakeXRotation(np.pi)  # carriage (world-aligned) to palm
+
+
+def palm_pose(palm_q) -> RigidTransform:
+    """X_WP from the palm joints' positions (palm_x, palm_y, palm_z, wrist_yaw)."""
+    x, y, z, yaw = palm_q[:4]
+    return RigidTransform(RotationMatrix.MakeZRotation(yaw) @ _R_CP, [x, y, z])
+

@@ -1,0 +1,65 @@
+"""Meshcat recordings exported as self-contained HTML files.
+
+A recording replays transforms only (contact forces do not replay), so it costs almost nothing
+while the simulation runs. The HTML file inlines meshcat's JavaScript and needs no network.
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams
+
+
+def make_meshcat() -> Meshcat:
+    """A meshcat server on localhost only, for recording (nothing needs to connect to it)."""
+    params = MeshcatParams()
+    params.host = "localhost"
+    return Meshcat(params)
+
+
+CAMERA_DIRECTION = (-0.55, -0.75, 0.45)
+
+
+def look_at_grasp(meshcat: Meshcat, target_W=(0.0, 0.0, 0.08), distance_m=0.55):
+    """Puts the camera where a person sees the hand and the object, not specks mid-frame."""
+    target = np.asarray(target_W, dtype=float)
+    camera = target + distance_m * np.array(CAMERA_DIRECTION)
+    meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
+    meshcat.SetProperty("/Grid", "visible", False)
+
+
+def write_atomically(path, text: str) -> None:
+    """Writes text to `path` through a temporary file and a rename: never half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+
+
+class Recorder:
+    """Starts and stops a meshcat recording of a diagram's MeshcatVisualizer."""
+
+    def __init__(self, meshcat: Meshcat, visualizer):
+        self.meshcat = meshcat
+        self.visualizer = visualizer
+
+    def start(self):
+        self.visualizer.StartRecording(set_transforms_while_recording=False)
+
+    def stop_and_export(self, html_path) -> int:
+        """Stops the recording, publishes it and writes the HTML; returns its size in bytes."""
+        self.visualizer.StopRecording()
+        self.visualizer.PublishRecording()
+        html = self.meshcat.StaticHtml()
+        write_atomically(html_path, html)
+        return len(html.encode("utf-8"))
+

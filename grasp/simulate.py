@@ -1,0 +1,167 @@
+"""Runs a fixed sequence of basis actions on the grasping diagram and reports what happened.
+
+A sequence is written `name:seconds,name:seconds,...`, for example
+`approach:1.5,close:0.8,lift:1.0,hold:1.0`.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from grasp import actions, contacts
+from grasp.diagram import GraspDiagram
+from grasp.state import grasp_state
+
+# The scripted grasp: it knows where the object is (approach), closes, lifts and holds.
+SCRIPTED_GRASP = "approach:1.5,close:0.8,lift:1.0,hold:1.0"
+
+
+class SequenceError(ValueError):
+    """An action sequence that cannot be read."""
+
+
+def parse_action_sequence(text: str):
+    """[(action name, seconds), ...] from 'name:seconds,...'; raises SequenceError."""
+    steps = []
+    for item in text.split(","):
+        item = item.strip()
+        name, sep, seconds = item.partition(":")
+        if not sep:
+            raise SequenceError(f"--actions item {item!r} is not name:seconds")
+        if name not in actions.ACTION_NAMES:
+            raise SequenceError(f"--actions: unknown action {name!r}: expected one of "
+                                f"{', '.join(actions.ACTION_NAMES)}")
+        try:
+            duration = float(seconds)
+        except ValueError:
+            raise SequenceError(f"--actions item {item!r}: {seconds!r} is not a number of "
+                                "seconds") from None
+        if not np.isfinite(duration) or duration <= 0:
+            raise SequenceError(f"--actions item {item!r}: seconds must be positive")
+        steps.append((name, duration))
+    return steps
+
+
+@dataclass
+class Sample:
+    """The grasp at one instant."""
+
+    time_s: float
+    step: int  # index into the sequence
+    action: str
+    object_clearance_m: float  # the object's signed distance to the table: its height above it
+    p_PO_m: np.ndarray  # object position in the palm frame
+    object_digits: set  # digits with a segment touching the object
+    object_segments: set  # hand bodies touching the object
+    max_object_depth_m: float
+    max_table_depth_m: float
+
+
+@dataclass
+class SequenceResult:
+    steps: list
+    samples: list = field(default_factory=list)
+    wall_time_s: float = 0.0
+    plant_steps: int = 0
+
+    @property
+    def sim_time_s(self):
+        return self.samples[-1].time_s if self.samples else 0.0
+
+    @property
+    def steps_per_s(self):
+        return self.plant_steps / self.wall_time_s if self.wall_time_s > 0 else float("nan")
+
+    def during(self, step):
+        return [s for s in self.samples if s.step == step]
+
+
+class GraspProbe:
+    """Reads a Sample from a diagram context (used at a sampling rate, never per plant step)."""
+
+    def __init__(self, grasp: GraspDiagram):
+        self.grasp = grasp
+        plant = grasp.plant
+        self.hand_bodies = contacts.hand_body_map(plant, grasp.hand_instance)
+        self.inspector = grasp.scene_graph.model_inspector()
+        self.object_name = grasp.object_body.name()
+        ports = grasp.diagram
+        self._hand_port = ports.GetOutputPort("hand_state")
+        self._object_port = ports.GetOutputPort("object_state")
+        self._contact_port = ports.GetOutputPort("contact_results")
+        self._p_com = grasp.object_body.default_com()
+        self._object_geometries = plant.GetCollisionGeometriesForBody(grasp.object_body)
+        self._table_geometries = plant.GetCollisionGeometriesForBody(
+            plant.GetBodyByName("table"))
+
+    def object_clearance(self, context) -> float:
+        """The smallest signed distance between the object's and the table's geometry."""
+        sg_context = self.grasp.scene_graph.GetMyContextFromRoot(context)
+        query = self.grasp.scene_graph.get_query_output_port().Eval(sg_context)
+        return min(query.ComputeSignedDistancePairClosestPoints(a, b).distance
+                   for a in self._object_geometries for b in self._table_geometries)
+
+    def contacts(self, context):
+        return contacts.hand_contacts(self.grasp.plant, self.inspector,
+                                      self._contact_port.Eval(context), self.hand_bodies)
+
+    def sample(self, context, step, action):
+        hand_state = self._hand_port.Eval(context)
+        object_state = self._object_port.Eval(context)
+        state = grasp_state(hand_state, object_state, self._p_com)
+        touching = self.contacts(context)
+        on_object = [c for c in touching if c.other == self.object_name]
+        on_table = [c for c in touching if c.other == "table"]
+        return Sample(
+            time_s=context.get_time(), step=step, action=action, object_clearance_m=self.object_clearance(context),
+            p_PO_m=state[:3].copy(),
+            object_digits=contacts.digits_touching(touching, self.object_name),
+            object_segments={c.segment for c in on_object},
+            max_object_depth_m=max([c.depth_m for c in on_object], default=0.0),
+            max_table_depth_m=max([c.depth_m for c in on_table], default=0.0))
+
+
+def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None,
+                 simulator=None) -> SequenceResult:
+    """Runs the steps from the diagram's default context; samples the grasp as it goes."""
+    if simulator is None:
+        simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    probe = GraspProbe(grasp)
+    action_port = grasp.diagram.GetInputPort("action")
+    result = SequenceResult(steps=list(steps))
+    simulator.Initialize()
+    if recorder is not None:
+        recorder.start()
+    start = time.perf_counter()
+    t = context.get_time()
+    for index, (name, duration) in enumerate(steps):
+        action_port.FixValue(context, [float(actions.action_index(name))])
+        t_end = t + duration
+        while t < t_end - 1e-9:
+            t = min(t + sample_period_s, t_end)
+            simulator.AdvanceTo(t)
+            result.samples.append(probe.sample(context, index, name))
+    result.wall_time_s = time.perf_counter() - start
+    result.plant_steps = int(round(t / grasp.config.plant.time_step))
+    return result
+
+
+def describe(result: SequenceResult) -> str:
+    """Lines a person reads: at the end of each step, the object's height and what touches it."""
+    lines = []
+    for index, (name, _) in enumerate(result.steps):
+        samples = [s for s in result.samples if s.step == index]
+        if not samples:
+            continue
+        s = samples[-1]
+        segments = ", ".join(sorted(s.object_segments)) or "nothing"
+        lines.append(f"{index + 1}. {name:9s} until t = {s.time_s:5.2f} s: object "
+                     f"{100 * s.object_clearance_m:5.1f} cm above the table; touching it: {segments}")
+    deepest = max((max(s.max_object_depth_m, s.max_table_depth_m) for s in result.samples),
+                  default=0.0)
+    lines.append(f"deepest hand penetration {1000 * deepest:.2f} mm; {result.plant_steps} plant "
+                 f"steps in {result.wall_time_s:.2f} s ({result.steps_per_s:,.0f} steps/s)")
+    return "\n".join(lines)

@@ -1,0 +1,77 @@
+"""The paper's 29-D state, in the palm frame P (see grasp/hand.py for P).
+
+Order (STATE_NAMES): the object's centre of mass p_PO (3, m) and its velocity relative to the
+palm, expressed in P (3, m/s); the object's orientation in P as roll-pitch-yaw angles (3, rad);
+the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
+angle f_<digit> of each digit (5, rad).
+"""
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.systems.framework import LeafSystem
+
+from grasp import hand
+
+STATE_NAMES = (
+    ("p_PO_x", "p_PO_y", "p_PO_z", "v_PO_x", "v_PO_y", "v_PO_z", "roll_PO", "pitch_PO", "yaw_PO")
+    + tuple(f"q_{d}_{k}" for d in hand.DIGITS for k in (1, 2, 3))
+    + tuple(f"f_{d}" for d in hand.DIGITS)
+)
+STATE_SIZE = len(STATE_NAMES)
+assert STATE_SIZE == 29
+
+_JOINT_INDEX = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
+_FLEXION = np.array([_JOINT_INDEX[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)])
+_ABDUCTION = np.array([_JOINT_INDEX[f"{d}_abd"] for d in hand.DIGITS])
+N = len(hand.HAND_JOINTS)
+
+
+def grasp_state(hand_state, object_state, p_BoBcm_B) -> np.ndarray:
+    """The 29-D state from the hand's (q, v) and the object's (q, v) as the plant orders them.
+
+    object_state: [qw qx qy qz, x y z, wx wy wz, vx vy vz] of the object's body frame B in W.
+    """
+    q, v = hand_state[:N], hand_state[N:]
+    X_WP = hand.palm_pose(q[:4])
+    R_WP = X_WP.rotation()
+    R_PW = R_WP.inverse()
+    quaternion = np.asarray(object_state[:4]) / np.linalg.norm(object_state[:4])
+    R_WO = RotationMatrix(Quaternion(quaternion))
+    p_WBo = np.asarray(object_state[4:7])
+    w_WO, v_WBo = np.asarray(object_state[7:10]), np.asarray(object_state[10:13])
+    p_BoBcm_W = R_WO.multiply(p_BoBcm_B)
+    p_WO = p_WBo + p_BoBcm_W
+    v_WO = v_WBo + np.cross(w_WO, p_BoBcm_W)
+    # The palm's own motion: translation rates of the carriage, turn rate of the wrist about z.
+    p_WP = X_WP.translation()
+    v_WP = v[:3]
+    w_WP = np.array([0.0, 0.0, v[3]])
+    v_rel_W = v_WO - (v_WP + np.cross(w_WP, p_WO - p_WP))
+    return np.concatenate([
+        R_PW.multiply(p_WO - p_WP),
+        R_PW.multiply(v_rel_W),
+        RollPitchYaw(R_PW @ R_WO).vector(),
+        q[_FLEXION],
+        q[_ABDUCTION],
+    ])
+
+
+class GraspStateObserver(LeafSystem):
+    """Outputs `state`, the 29-D state, from `hand_state` and `object_state`.
+
+    Its output is computed only when something evaluates it (the learner, at its decision rate),
+    never at every plant step.
+    """
+
+    def __init__(self, p_BoBcm_B):
+        super().__init__()
+        self.set_name("grasp_state")
+        self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
+        self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N)
+        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self.DeclareVectorOutputPort("state", STATE_SIZE, self._calc)
+
+    def _calc(self, context, output):
+        output.SetFromVector(grasp_state(self._hand_port.Eval(context),
+                                         self._object_port.Eval(context), self._p_BoBcm_B))
