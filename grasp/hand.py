@@ -21,9 +21,10 @@ HAND_BODIES = ("palm",) + FINGER_SEGMENTS
 TIP_SEGMENTS = tuple(f"{d}_3" for d in DIGITS)
 
 PALM_HALF_THICKNESS_M = 0.0125
-# The grasp centre in P: midway between the thumb's and the fingers' roots, 3 cm out of the face.
+# The grasp centre in P, 3 cm out of the face and 1.5 cm toward the finger roots: there the
+# thumb, curling forward, meets the fingers curling back, on thin objects as on tall ones.
 # The approach puts the object under it; the reward's Rp measures the distance to it.
-P_PG = np.array([0.0, 0.0, PALM_HALF_THICKNESS_M + 0.03])
+P_PG = np.array([0.015, 0.0, PALM_HALF_THICKNESS_M + 0.03])
 
 _R_CP = RotationMatrix.MakeXRotation(np.pi)  # carriage (world-aligned) to palm
 

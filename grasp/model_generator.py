@@ -16,11 +16,12 @@ import numpy as np
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
 DENSITY_KG_PER_M3 = 1100.0  # soft tissue and bone, roughly water
-# Point contact: 20,000 N/m keeps fingertips within about 1 mm of the surface under a held
-# grasp, where 2,000 N/m let them sink 5 mm.
-HAND_CONTACT = dict(stiffness_N_per_m=2.0e4, dissipation_s_per_m=20.0, mu=1.0)
-OBJECT_CONTACT = dict(stiffness_N_per_m=2.0e4, dissipation_s_per_m=20.0, mu=0.8)
-TABLE_CONTACT = dict(stiffness_N_per_m=4.0e4, dissipation_s_per_m=20.0, mu=0.5)
+# Point contact. Drake combines two bodies' stiffnesses in series (k1 k2 / (k1 + k2)), so
+# 50,000 N/m on each side is 25,000 N/m in a hand-object contact: held fingertips stay within
+# about 1 mm of the surface, where 2,000 N/m let them sink 5 mm.
+HAND_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=1.0)
+OBJECT_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=0.8)
+TABLE_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=0.5)
 
 DIGITS = ("thumb", "index", "middle", "ring", "little")
 
@@ -72,7 +73,7 @@ THUMB = DigitGeometry(
     name="thumb",
     p_PD=(-0.042, -0.025, 0.006),
     rpy_PD=(math.pi, -math.pi / 2, 0.0),
-    lengths_m=(0.038, 0.030, 0.022),
+    lengths_m=(0.035, 0.027, 0.021),
     radii_m=(0.0105, 0.0100, 0.0090),
     abduction_limits_rad=_deg(-30, 95),
     flexion_limits_rad=(_deg(-60, 80), _deg(0, 80), _deg(0, 80)),

@@ -19,8 +19,8 @@ controller:
   # moves; the others keep their targets.
   postures:
     open:
-      thumb_abd: 0.60
-      thumb_flex1: -0.90
+      thumb_abd: 1.00
+      thumb_flex1: -1.00
       thumb_flex2: 0.10
       thumb_flex3: 0.10
       index_abd: -0.08
@@ -40,10 +40,10 @@ controller:
       little_flex2: 0.10
       little_flex3: 0.05
     close:
-      thumb_abd: 0.10
-      thumb_flex1: 0.80
-      thumb_flex2: 0.40
-      thumb_flex3: 0.30
+      thumb_abd: 0.20
+      thumb_flex1: 0.60
+      thumb_flex2: 1.00
+      thumb_flex3: 0.80
       index_flex1: 1.20
       index_flex2: 1.40
       index_flex3: 1.00
