@@ -20,6 +20,7 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from grasp import hand
+from grasp.config import ConfigError
 
 N_ACTUATORS = len(hand.HAND_JOINTS)
 PALM = slice(0, 3)
@@ -175,11 +176,11 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
     for name in FINGER_ACTIONS:
         posture = c.postures.get(name)
         if posture is None:
-            raise UnknownActionError(f"controller.postures has no posture {name!r}")
+            raise ConfigError(f"controller.postures has no posture {name!r}")
         for joint in posture:
             if joint not in joint_index or joint in hand.PALM_JOINTS:
-                raise UnknownActionError(
-                    f"controller.postures.{name}: unknown finger joint {joint!r}")
+                raise ConfigError(f"controller.postures.{name}: unknown finger joint {joint!r}; "
+                                  f"expected one of {', '.join(hand.DIGIT_JOINTS)}")
         indices = np.array([joint_index[j] for j in posture], dtype=int)
         goals = np.array([posture[j] for j in posture])
         laws[name] = posture_law(indices, goals, c.finger_speed_rad_per_s)

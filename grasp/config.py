@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
@@ -132,7 +133,39 @@ def _load_yaml(path: Path, defaults: GraspConfig) -> GraspConfig:
         raise ConfigError(f"{path}: no such config file")
     try:
         return yaml_load_typed(schema=GraspConfig, filename=str(path), defaults=defaults)
-    except (RuntimeError, ValueError, TypeError) as e:
-        # yaml_load_typed reports unknown fields and type errors; keep its words, add the file.
+    except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as e:
+        # yaml_load_typed reports unknown fields and type errors without the field's name;
+        # keep its words, and add the file and the field where we can find it.
         message = " ".join(str(e).split())
-        raise ConfigError(f"{path}: {message}") from None
+        field_name = _field_with_wrong_type(GraspConfig, _read_yaml_or_none(path))
+        where = f"{field_name}: " if field_name else ""
+        raise ConfigError(f"{path}: {where}{message}") from None
+
+
+def _read_yaml_or_none(path):
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError:
+        return None
+
+
+def _field_with_wrong_type(schema, data, prefix=""):
+    """The dotted name of the first scalar field whose YAML value does not fit its type."""
+    if not isinstance(data, dict) or not hasattr(schema, "__dataclass_fields__"):
+        return None
+    for name, value in data.items():
+        spec = schema.__dataclass_fields__.get(name)
+        if spec is None:
+            continue
+        kind = spec.type
+        dotted = f"{prefix}{name}"
+        if kind in (float, int):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return dotted
+        elif kind is bool and not isinstance(value, bool):
+            return dotted
+        elif hasattr(kind, "__dataclass_fields__"):
+            found = _field_with_wrong_type(kind, value, dotted + ".")
+            if found:
+                return found
+    return None

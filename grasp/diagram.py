@@ -6,7 +6,7 @@ exported ports, by name:
 - output `state`: the 29-D state in the palm frame (state.STATE_NAMES);
 - outputs `contact_results`, `joint_torques` (the actuation actually applied to the hand's 24
   actuators, PD included, N or N·m), `hand_state`, `object_state`, `desired_state`,
-  `active_action`.
+  `feedforward`, `active_action`.
 """
 
 from dataclasses import dataclass
@@ -66,12 +66,23 @@ def start_positions(config: GraspConfig) -> np.ndarray:
     return q
 
 
-def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
-                       meshcat: Meshcat = None) -> GraspDiagram:
-    """Builds the diagram; `meshcat` is optional, so that the same builder runs headless."""
-    if object_source is None:
-        object_source = resolve_object(config.scene.object)
-    builder = DiagramBuilder()
+@dataclass
+class Scene:
+    """The plant's contents: hand, table and object, with what the controllers need to know."""
+
+    plant: MultibodyPlant
+    scene_graph: object
+    hand_instance: object
+    object_body: object
+    object_source: ObjectSource
+    object_corners_B: np.ndarray
+    joints: list
+    actuators: list
+    q_start: np.ndarray
+
+
+def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: ObjectSource) -> Scene:
+    """Adds the plant and scene graph with hand, table and object; finalizes the plant."""
     plant, scene_graph = AddMultibodyPlant(config.plant, builder)
     parser = Parser(plant)
     parser.SetAutoRenaming(True)
@@ -82,7 +93,6 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     object_instances = object_source.add_to(parser)
     if not config.scene.hand_gravity:
         plant.set_gravity_enabled(hand_instance, False)
-
     joints = [plant.GetJointByName(name, hand_instance) for name in hand.HAND_JOINTS]
     actuators = [plant.GetJointActuatorByName(name, hand_instance)
                  for name in hand.HAND_JOINTS]
@@ -90,27 +100,38 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     for joint, q in zip(joints, q_start):
         joint.set_default_positions([q])
     plant.Finalize()
-
     object_body = the_free_body(plant, object_instances, object_source)
     place_object(plant, object_body, plant.GetDefaultFloatingBaseBodyPose(object_body),
                  config.scene.object_xy_m, config.scene.object_yaw_rad)
     _set_gains(plant, config, joints, actuators)
+    return Scene(plant=plant, scene_graph=scene_graph, hand_instance=hand_instance,
+                 object_body=object_body, object_source=object_source,
+                 object_corners_B=collision_box_corners(plant, scene_graph, object_body),
+                 joints=joints, actuators=actuators, q_start=q_start)
 
-    corners_B = collision_box_corners(plant, scene_graph, object_body)
+
+def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
+                       meshcat: Meshcat = None) -> GraspDiagram:
+    """Builds the diagram; `meshcat` is optional, so that the same builder runs headless."""
+    if object_source is None:
+        object_source = resolve_object(config.scene.object)
+    builder = DiagramBuilder()
+    scene = add_scene(builder, config, object_source)
+    plant, object_body, hand_instance = scene.plant, scene.object_body, scene.hand_instance
     object_instance = object_body.model_instance()
     c = config.controller
-    q_lower = np.array([j.position_lower_limits()[0] for j in joints])
-    q_upper = np.array([j.position_upper_limits()[0] for j in joints])
-    laws = actions.make_action_laws(c, corners_B, object_body.default_com())
-    effort = np.array([a.effort_limit() for a in actuators])
+    q_lower = np.array([j.position_lower_limits()[0] for j in scene.joints])
+    q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
+    laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com())
+    effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
-    commander = builder.AddSystem(actions.HandCommander(c.control_period_s, q_start, palm_ki,
-                                                        effort))
+    commander = builder.AddSystem(actions.HandCommander(c.control_period_s, scene.q_start,
+                                                        palm_ki, effort))
     hand_state = plant.get_state_output_port(hand_instance)
     object_state = plant.get_state_output_port(object_instance)
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
     max_lead_m = min(0.02, effort[0] / c.palm.kp)
-    for index, name in enumerate(actions.ACTION_NAMES):
+    for name in actions.ACTION_NAMES:
         system = builder.AddSystem(actions.BasisAction(name, laws[name], c.control_period_s,
                                                        q_lower, q_upper, max_lead_m))
         builder.Connect(commander.GetOutputPort("desired_state"), system.GetInputPort("command"))
@@ -135,19 +156,21 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     builder.ExportOutput(hand_state, "hand_state")
     builder.ExportOutput(object_state, "object_state")
     builder.ExportOutput(commander.GetOutputPort("desired_state"), "desired_state")
+    builder.ExportOutput(commander.GetOutputPort("feedforward"), "feedforward")
     builder.ExportOutput(commander.GetOutputPort("active_action"), "active_action")
 
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+            builder, scene.scene_graph, meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration))
     diagram = builder.Build()
     diagram.set_name("grasp")
-    return GraspDiagram(diagram=diagram, plant=plant, scene_graph=scene_graph, config=config,
-                        hand_instance=hand_instance, object_instance=object_instance,
-                        object_body=object_body, object_source=object_source,
-                        object_corners_B=corners_B, commander=commander,
-                        visualizer=visualizer, meshcat=meshcat)
+    return GraspDiagram(diagram=diagram, plant=plant, scene_graph=scene.scene_graph,
+                        config=config, hand_instance=hand_instance,
+                        object_instance=object_instance, object_body=object_body,
+                        object_source=object_source, object_corners_B=scene.object_corners_B,
+                        commander=commander, visualizer=visualizer, meshcat=meshcat)
 
 
 def _set_gains(plant, config: GraspConfig, joints, actuators):

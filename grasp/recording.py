@@ -22,12 +22,13 @@ def make_meshcat() -> Meshcat:
 CAMERA_DIRECTION = (-0.55, -0.75, 0.45)
 
 
-def look_at_grasp(meshcat: Meshcat, target_W=(0.0, 0.0, 0.08), distance_m=0.55):
+def look_at_grasp(meshcat: Meshcat, target_W=(0.0, 0.0, 0.10), distance_m=0.42):
     """Puts the camera where a person sees the hand and the object, not specks mid-frame."""
     target = np.asarray(target_W, dtype=float)
     camera = target + distance_m * np.array(CAMERA_DIRECTION)
     meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
     meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
 
 
 def write_atomically(path, text: str) -> None:
@@ -38,6 +39,9 @@ def write_atomically(path, text: str) -> None:
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as f:
             f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes it private; outputs are not
         os.replace(temporary, path)
     except BaseException:
         if os.path.exists(temporary):

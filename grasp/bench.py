@@ -1,0 +1,170 @@
+"""Benchmark: plant steps per wall second of the scripted grasp, with every system in place.
+
+For each object it times the scripted grasp (approach, close, lift, hold) on the full diagram,
+several times, and reports the median with min and max. The baseline, measured in the same run,
+is the same plant replaying the same commands from C++ sources (no Python system at all), so
+`overhead_ratio` is what the diagram's own systems cost.
+"""
+
+import json
+import platform
+import statistics
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from grasp import actions
+from grasp.config import load_config
+from grasp.diagram import add_scene, make_grasp_diagram
+from grasp.objects import resolve_object
+from grasp.recording import write_atomically
+from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence
+
+PAPER_FRAMES_PER_S = 250.0  # the paper's simulator, on average
+
+
+def _run_steps(simulator, diagram, steps):
+    context = simulator.get_mutable_context()
+    port = diagram.GetInputPort("action")
+    t = 0.0
+    start = time.perf_counter()
+    for name, duration in steps:
+        port.FixValue(context, [float(actions.action_index(name))])
+        t += duration
+        simulator.AdvanceTo(t)
+    return time.perf_counter() - start, t
+
+
+def time_full_diagram(config, source, steps):
+    grasp = make_grasp_diagram(config, source)
+    simulator = Simulator(grasp.diagram)
+    simulator.Initialize()
+    wall, sim_time = _run_steps(simulator, grasp.diagram, steps)
+    return wall, sim_time, grasp.diagram.GetOutputPort("object_state").Eval(
+        simulator.get_context())
+
+
+def record_commands(config, source, steps):
+    """The commander's outputs after every control tick of one scripted run (not timed)."""
+    grasp = make_grasp_diagram(config, source)
+    period = config.controller.control_period_s
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    port = grasp.diagram.GetInputPort("action")
+    desired = grasp.diagram.GetOutputPort("desired_state")
+    feedforward = grasp.diagram.GetOutputPort("feedforward")
+    times, values = [], []
+    tick = 0
+    t_step_end = 0.0
+    simulator.Initialize()
+    for name, duration in steps:
+        port.FixValue(context, [float(actions.action_index(name))])
+        t_step_end += duration
+        while tick * period < t_step_end - 1e-9:
+            t = tick * period
+            # Events at t run at the start of the step after t: read just past the tick.
+            simulator.AdvanceTo(t + 1e-6)
+            times.append(t)
+            values.append(np.concatenate([desired.Eval(context), feedforward.Eval(context)]))
+            tick += 1
+    return np.array(times), np.array(values).T
+
+
+def time_replay(config, source, times, values, sim_time):
+    """The same plant driven by C++ zero-order-hold sources: the cost of the plant alone."""
+    builder = DiagramBuilder()
+    scene = add_scene(builder, config, source)
+    n = values.shape[0]
+    # In the full diagram the plant step at a tick still sees the previous command (events at
+    # one time read the state from before them), so the replay switches one step later.
+    switch_times = np.append(times + config.plant.time_step, sim_time + 1.0)
+    trajectory = PiecewisePolynomial.ZeroOrderHold(switch_times,
+                                                   np.hstack([values, values[:, -1:]]))
+    source_system = builder.AddSystem(TrajectorySource(trajectory))
+    split = builder.AddSystem(Demultiplexer([n - 24, 24]))
+    builder.Connect(source_system.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(0),
+                    scene.plant.get_desired_state_input_port(scene.hand_instance))
+    builder.Connect(split.get_output_port(1),
+                    scene.plant.get_actuation_input_port(scene.hand_instance))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(sim_time)
+    wall = time.perf_counter() - start
+    object_state = scene.plant.get_state_output_port(scene.object_body.model_instance()).Eval(
+        scene.plant.GetMyContextFromRoot(simulator.get_context()))
+    return wall, object_state
+
+
+def _summary(values):
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def bench_object(config, name, runs, steps):
+    source = resolve_object(name)
+    config.scene.object = name
+    full_walls, replay_walls = [], []
+    times, values = record_commands(config, source, steps)
+    sim_time = sum(d for _, d in steps)
+    lifted = None
+    for _ in range(runs):
+        wall, sim_time, object_state = time_full_diagram(config, source, steps)
+        full_walls.append(wall)
+        lifted = float(object_state[6])
+        replay_wall, replay_object_state = time_replay(config, source, times, values, sim_time)
+        replay_walls.append(replay_wall)
+    plant_steps = sim_time / config.plant.time_step
+    steps_per_s = [plant_steps / w for w in full_walls]
+    replay_steps_per_s = [plant_steps / w for w in replay_walls]
+    result = {
+        "sim_steps_per_s": _summary(steps_per_s),
+        "real_time_factor": _summary([sim_time / w for w in full_walls]),
+        "plant_only_steps_per_s": _summary(replay_steps_per_s),
+        "overhead_ratio": statistics.median(replay_steps_per_s) / statistics.median(steps_per_s),
+        "paper_ratio": statistics.median(steps_per_s) / PAPER_FRAMES_PER_S,
+        "sim_time_s": sim_time,
+        "plant_steps": int(round(plant_steps)),
+        "object_z_at_end_m": lifted,
+        "replay_object_z_at_end_m": float(replay_object_state[6]),
+        "runs": runs,
+    }
+    return result
+
+
+def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_path=None,
+              out=print):
+    config = load_config(config_path)
+    steps = parse_action_sequence(SCRIPTED_GRASP)
+    report = {
+        "time_step_s": config.plant.time_step,
+        "control_period_s": config.controller.control_period_s,
+        "sequence": SCRIPTED_GRASP,
+        "machine": {"python": platform.python_version(), "processor": platform.machine()},
+        "objects": {},
+    }
+    for name in objects:
+        result = bench_object(config, name, runs, steps)
+        report["objects"][name] = result
+        s = result["sim_steps_per_s"]
+        out(f"{name:7s} {s['median']:7,.0f} plant steps/s (min {s['min']:,.0f}, max "
+            f"{s['max']:,.0f}); real-time factor {result['real_time_factor']['median']:.2f}; "
+            f"plant alone {result['plant_only_steps_per_s']['median']:,.0f} steps/s, "
+            f"overhead x{result['overhead_ratio']:.3f}; {result['paper_ratio']:.1f}x the "
+            "paper's 250 frames/s")
+    first = report["objects"][objects[0]]
+    # Top-level keys for the first object (the box by default), as later issues extend them.
+    report["sim_steps_per_s"] = first["sim_steps_per_s"]["median"]
+    report["real_time_factor"] = first["real_time_factor"]["median"]
+    report["sim_steps_per_s_min"] = first["sim_steps_per_s"]["min"]
+    report["sim_steps_per_s_max"] = first["sim_steps_per_s"]["max"]
+    text = json.dumps(report, indent=2)
+    if json_path:
+        write_atomically(json_path, text + "\n")
+    out(text)
+    return report

@@ -1,0 +1,114 @@
+"""The `grasp` command: simulate, bench and demo.
+
+Every error in what the user gave (a file, a name, a value) ends with one line on stderr that
+names it, and exit status 2; no output file is left half-written.
+"""
+
+import argparse
+import math
+import sys
+
+from grasp.config import ConfigError, load_config
+from grasp.objects import ObjectModelError, resolve_object
+from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
+
+USER_ERRORS = (ConfigError, ObjectModelError, SequenceError)
+
+
+def _simulate(args):
+    from grasp.diagram import make_grasp_diagram
+    from grasp.recording import Recorder, look_at_grasp, make_meshcat
+    from grasp.simulate import describe, run_sequence
+
+    steps = parse_action_sequence(args.actions)
+    config = load_config(args.config)
+    if args.object is not None:
+        config.scene.object = args.object
+    if args.object_yaw_deg is not None:
+        config.scene.object_yaw_rad = math.radians(args.object_yaw_deg)
+    source = resolve_object(config.scene.object)
+    meshcat = make_meshcat() if args.html else None
+    grasp = make_grasp_diagram(config, source, meshcat=meshcat)
+    recorder = None
+    if meshcat is not None:
+        look_at_grasp(meshcat)
+        recorder = Recorder(meshcat, grasp.visualizer)
+    result = run_sequence(grasp, steps, recorder=recorder)
+    print(f"object {source.name}, actions {args.actions}")
+    print(describe(result))
+    if recorder is not None:
+        size = recorder.stop_and_export(args.html)
+        print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
+    return 0
+
+
+def _bench(args):
+    from grasp.bench import run_bench
+
+    objects = tuple(o.strip() for o in args.objects.split(","))
+    for name in objects:
+        resolve_object(name)
+    if args.runs < 1:
+        raise ConfigError(f"--runs must be at least 1, got {args.runs}")
+    run_bench(args.json, objects=objects, runs=args.runs, config_path=args.config)
+    return 0
+
+
+def _demo(args):
+    from grasp.demo import run_demo
+
+    run_demo(args.out, config_path=args.config)
+    return 0
+
+
+def make_parser():
+    parser = argparse.ArgumentParser(prog="grasp", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    simulate = sub.add_parser(
+        "simulate", help="run a fixed sequence of basis actions and record it",
+        description="Runs a fixed sequence of basis actions (name:seconds,...) on the grasping "
+                    "diagram, prints what happened, and optionally writes a meshcat recording "
+                    "as a self-contained HTML file.")
+    simulate.add_argument("--object", default=None,
+                          help="a shipped object (box, mug, banana) or a path to an SDF file "
+                               "with one free body (default: the config's, box)")
+    simulate.add_argument("--actions", default=SCRIPTED_GRASP,
+                          help=f"name:seconds,... (default {SCRIPTED_GRASP})")
+    simulate.add_argument("--html", default=None, help="write the recording here")
+    simulate.add_argument("--config", default=None, help="a YAML file over the defaults")
+    simulate.add_argument("--object-yaw-deg", type=float, default=None,
+                          help="turn the object about the vertical")
+    simulate.set_defaults(run=_simulate)
+
+    bench = sub.add_parser("bench", help="time the scripted grasp; write figures as JSON",
+                           description="Times the scripted grasp with every system of the "
+                                       "diagram in place, against the plant alone replaying "
+                                       "the same commands.")
+    bench.add_argument("--json", default=None, help="write the figures here")
+    bench.add_argument("--objects", default="box,mug,banana")
+    bench.add_argument("--runs", type=int, default=5)
+    bench.add_argument("--config", default=None)
+    bench.set_defaults(run=_bench)
+
+    demo = sub.add_parser("demo", help="the main job on built-in defaults",
+                          description="Runs the scripted grasp on box, mug and banana and "
+                                      "writes an HTML report with a recording of each.")
+    demo.add_argument("--out", default="reports/demo")
+    demo.add_argument("--config", default=None)
+    demo.set_defaults(run=_demo)
+    return parser
+
+
+def main(argv=None):
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except USER_ERRORS as e:
+        print(f"grasp {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

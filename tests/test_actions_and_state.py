@@ -1,0 +1,131 @@
+"""Basis actions move the hand their way; the 29-D state matches poses set by hand."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.analysis import Simulator
+
+from grasp import actions, hand
+from grasp.diagram import make_grasp_diagram
+from grasp.state import STATE_NAMES
+
+J = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
+FLEX = [J[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)]
+FINGER_ABD = [J[f"{d}_abd"] for d in hand.FINGERS]
+
+
+def _run(config, action, seconds=0.3, start_posture="open", wrist=0.0):
+    config.scene.start_posture = start_posture
+    config.scene.wrist_start_rad = wrist
+    config.scene.palm_start_xyz_m = [0.05, -0.04, 0.25]
+    grasp = make_grasp_diagram(config)
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index(action)])
+    q0 = grasp.diagram.GetOutputPort("hand_state").Eval(context)[:24].copy()
+    simulator.AdvanceTo(seconds)
+    q1 = grasp.diagram.GetOutputPort("hand_state").Eval(context)[:24].copy()
+    return grasp, context, q0, q1
+
+
+def test_close_flexes_every_digit_and_open_extends_them(config):
+    _, _, q0, q1 = _run(config, "close")
+    assert np.all(q1[FLEX] - q0[FLEX] > 0.05)
+    _, _, q0, q1 = _run(config, "open", start_posture="close")
+    assert np.all(q1[FLEX] - q0[FLEX] < -0.05)
+
+
+def test_abduct_spreads_and_adduct_gathers_the_fingers(config):
+    _, _, q0, q1 = _run(config, "abduct")
+    assert np.sum(np.abs(q1[FINGER_ABD])) > np.sum(np.abs(q0[FINGER_ABD])) + 0.3
+    _, _, q0, q1 = _run(config, "adduct", start_posture="abduct")
+    assert np.sum(np.abs(q1[FINGER_ABD])) < np.sum(np.abs(q0[FINGER_ABD])) - 0.3
+
+
+def test_pinch_brings_thumb_and_index_tips_together(config):
+    def tip_gap(grasp, context):
+        plant = grasp.plant
+        pc = grasp.plant_context(context)
+        tips = [plant.EvalBodyPoseInWorld(pc, plant.GetBodyByName(f"{d}_3")).translation()
+                for d in ("thumb", "index")]
+        return np.linalg.norm(tips[0] - tips[1])
+    grasp, context, _, _ = _run(config, "hold", seconds=0.01)
+    before = tip_gap(grasp, context)
+    grasp, context, _, _ = _run(config, "pinch", seconds=0.8)
+    assert tip_gap(grasp, context) < before - 0.03
+
+
+def test_hold_keeps_the_hand_still(config):
+    _, _, q0, q1 = _run(config, "hold")
+    np.testing.assert_allclose(q1, q0, atol=2e-3)
+
+
+@pytest.mark.parametrize("action, direction_H", [
+    ("lift", (0, 0, 1)), ("lower", (0, 0, -1)), ("forward", (1, 0, 0)),
+    ("back", (-1, 0, 0)), ("left", (0, 1, 0)), ("right", (0, -1, 0))])
+def test_palm_moves_in_the_hands_heading(config, action, direction_H):
+    wrist = 0.6  # the heading frame is turned: "forward" follows the fingers
+    _, _, q0, q1 = _run(config, action, wrist=wrist)
+    moved = q1[:3] - q0[:3]
+    expected = RotationMatrix.MakeZRotation(wrist).multiply(np.array(direction_H, float))
+    assert np.dot(moved, expected) > 0.025  # 0.12 m/s for 0.3 s, less the start-up
+    assert np.linalg.norm(moved - np.dot(moved, expected) * expected) < 0.003
+
+
+def test_wrist_turns_both_ways(config):
+    _, _, q0, q1 = _run(config, "turn_ccw")
+    assert q1[3] - q0[3] > 0.3
+    _, _, q0, q1 = _run(config, "turn_cw")
+    assert q1[3] - q0[3] < -0.3
+
+
+def test_approach_brings_the_grasp_centre_over_the_object(config):
+    grasp, context, q0, q1 = _run(config, "approach", seconds=2.0)
+    state = grasp.diagram.GetOutputPort("state").Eval(context)
+    # The object's centre of mass under the grasp centre, the palm face just above its top.
+    np.testing.assert_allclose(state[:2], hand.P_PG[:2], atol=0.003)
+    box_top_in_P = state[2] - 0.05  # the box's centre of mass is 5 cm below its top
+    expected = hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m
+    assert abs(box_top_in_P - expected) < 0.003
+
+
+def test_action_input_must_name_a_basis_action(config):
+    grasp = make_grasp_diagram(config)
+    simulator = Simulator(grasp.diagram)
+    grasp.diagram.GetInputPort("action").FixValue(simulator.get_mutable_context(), [99.0])
+    with pytest.raises(ValueError, match="action input must be an integer"):
+        simulator.AdvanceTo(0.02)
+    with pytest.raises(actions.UnknownActionError, match="wiggle"):
+        actions.action_index("wiggle")
+
+
+def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
+    grasp = make_grasp_diagram(config)  # the box: its centre of mass 5 cm above its origin
+    plant = grasp.plant
+    context = grasp.diagram.CreateDefaultContext()
+    pc = grasp.plant_context(context)
+    q = np.zeros(24)
+    q[:4] = [0.1, 0.2, 0.3, np.pi / 2]  # palm at (0.1, 0.2, 0.3), turned 90° left
+    q[FLEX] = np.linspace(0.1, 1.5, 15)
+    q[[J[f"{d}_abd"] for d in hand.DIGITS]] = [0.5, -0.1, 0.0, 0.1, 0.2]
+    plant.SetPositions(pc, grasp.hand_instance, q)
+    # Worked by hand: R_WP = Rz(90°) Rx(180°) has columns x_P = y_W, y_P = x_W, z_P = -z_W.
+    R_WP = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], dtype=float)
+    R_PO = RollPitchYaw(0.2, -0.1, 0.3).ToRotationMatrix()
+    R_WO = RotationMatrix(R_WP) @ R_PO
+    p_WO = np.array([0.1 + 0.02, 0.2 + 0.03, 0.3 - 0.05])  # centre of mass
+    p_WBo = p_WO - R_WO.multiply([0, 0, 0.05])
+    plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WO, p_WBo))
+    v_WO = np.array([0.1, -0.2, 0.3])
+    plant.SetFreeBodySpatialVelocity(pc, grasp.object_body,
+                                     SpatialVelocity(w=[0, 0, 0], v=v_WO))
+    state = grasp.diagram.GetOutputPort("state").Eval(context)
+    names = dict(zip(STATE_NAMES, state))
+    # p_PO = R_PW (p_WO - p_WP): world (0.02, 0.03, -0.05) -> palm (0.03, 0.02, 0.05).
+    np.testing.assert_allclose(state[:3], [0.03, 0.02, 0.05], atol=1e-12)
+    np.testing.assert_allclose(state[3:6], [-0.2, 0.1, -0.3], atol=1e-12)
+    np.testing.assert_allclose(state[6:9], [0.2, -0.1, 0.3], atol=1e-9)
+    np.testing.assert_allclose(state[9:24], np.linspace(0.1, 1.5, 15), atol=1e-12)
+    np.testing.assert_allclose(state[24:], [0.5, -0.1, 0.0, 0.1, 0.2], atol=1e-12)
+    assert names["q_thumb_1"] == pytest.approx(0.1) and names["f_thumb"] == pytest.approx(0.5)

@@ -1,0 +1,130 @@
+"""The command line: recordings, custom SDF objects, and clear one-line errors on bad input."""
+
+import subprocess
+import sys
+
+import pytest
+
+from grasp.cli import main
+from grasp.config import ConfigError, load_config
+from grasp.objects import ObjectModelError, resolve_object
+
+LINK = """<link name="{name}"><pose>{pose}</pose>
+  <inertial><mass>0.1</mass><inertia><ixx>1e-4</ixx><iyy>1e-4</iyy><izz>1e-4</izz>
+  <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
+  <collision name="c"><geometry><sphere><radius>0.03</radius></sphere></geometry></collision>
+  <visual name="v"><geometry><sphere><radius>0.03</radius></sphere></geometry></visual>
+</link>"""
+
+
+def sdf(body):
+    return f'<?xml version="1.0"?><sdf version="1.9"><model name="thing">{body}</model></sdf>'
+
+
+@pytest.fixture
+def ball_sdf(tmp_path):
+    path = tmp_path / "ball.sdf"
+    path.write_text(sdf(LINK.format(name="ball", pose="0 0 0.03 0 0 0")))
+    return path
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_simulate_writes_a_self_contained_recording(tmp_path, capsys):
+    html = tmp_path / "sim" / "box.html"
+    code, out, err = run_cli(["simulate", "--object", "box", "--actions",
+                              "approach:0.3,close:0.2", "--html", str(html)], capsys)
+    assert code == 0, err
+    assert "touching it" in out and "object" in out
+    text = html.read_text()
+    assert "<script" in text and "meshcat" in text.lower()
+    # No script is loaded from anywhere: everything is inlined.
+    for marker in ('src="http', "src='http", 'src="//', "src='//"):
+        assert marker not in text
+    assert not list(html.parent.glob(".*.tmp"))
+
+
+def test_an_sdf_path_with_one_free_body_loads_as_the_object(ball_sdf, capsys):
+    code, out, err = run_cli(["simulate", "--object", str(ball_sdf), "--actions",
+                              "approach:0.2"], capsys)
+    assert code == 0, err
+    assert "object ball" in out
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "no such SDF file"),
+    ("<sdf version='1.9'><model name='x'><link name='a'>", "cannot parse"),
+    (sdf(LINK.format(name="a", pose="0 0 0 0 0 0")
+         + "<joint name='w' type='fixed'><parent>world</parent><child>a</child></joint>"),
+     "expected exactly one free body, found 0"),
+    (sdf(LINK.format(name="a", pose="0 0 0 0 0 0") + LINK.format(name="b", pose="0.1 0 0 0 0 0")),
+     "expected exactly one free body, found 2"),
+])
+def test_bad_object_files_stop_with_one_line_naming_the_file(tmp_path, capsys, content,
+                                                              message):
+    path = tmp_path / "thing.sdf"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(ObjectModelError, match=message):
+        resolve_object(str(path))
+    html = tmp_path / "out.html"
+    code, out, err = run_cli(["simulate", "--object", str(path), "--html", str(html)], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and message in lines[0]
+    assert not html.exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--object", "teapot"], "unknown object 'teapot'"),
+    (["simulate", "--actions", "wiggle:0.1"], "unknown action 'wiggle'"),
+    (["simulate", "--actions", "close:abc"], "is not a number"),
+    (["simulate", "--actions", "close:-1"], "seconds must be positive"),
+    (["simulate", "--actions", "close"], "is not name:seconds"),
+    (["bench", "--objects", "teapot"], "unknown object 'teapot'"),
+])
+def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
+    code, out, err = run_cli(args + (["--html", str(tmp_path / "x.html")]
+                                     if args[0] == "simulate" else []), capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and message in err
+    assert not (tmp_path / "x.html").exists()
+
+
+@pytest.mark.parametrize("yaml_text, message", [
+    ("plant: {time_step: -0.001}\n", "plant.time_step must be a positive number"),
+    ("plant: {time_step: 0}\n", "plant.time_step must be a positive number"),
+    ("controller: {palm_speed_m_per_s: fast}\n", "controller.palm_speed_m_per_s: could not"),
+    ("controller: {unknown_gain: 1}\n", "unknown_gain"),
+    ("scene: [1, 2\n", "config.yaml"),
+    ("scene: {start_posture: fist}\n", "scene.start_posture 'fist'"),
+    ("controller: {postures: {close: {thumb_wiggle: 1.0}}}\n", "unknown finger joint"),
+])
+def test_bad_config_values_name_the_field(tmp_path, capsys, yaml_text, message):
+    path = tmp_path / "config.yaml"
+    path.write_text(yaml_text)
+    code, out, err = run_cli(["simulate", "--config", str(path), "--actions", "hold:0.01"],
+                             capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and message in err
+
+
+def test_config_loads_over_the_defaults(tmp_path):
+    path = tmp_path / "config.yaml"
+    path.write_text("plant: {time_step: 0.002}\ncontroller: {control_period_s: 0.02}\n")
+    config = load_config(path)
+    assert config.plant.time_step == 0.002 and config.controller.control_period_s == 0.02
+    assert config.plant.contact_model == "point"  # kept from the defaults
+    with pytest.raises(ConfigError, match="no such config file"):
+        load_config(tmp_path / "missing.yaml")
+
+
+def test_the_installed_command_exits_2_on_bad_input():
+    result = subprocess.run([sys.executable, "-m", "grasp.cli", "simulate", "--actions",
+                             "wiggle:0.1"], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert "unknown action 'wiggle'" in result.stderr

@@ -1,0 +1,95 @@
+"""The hand and object models: structure, joints, masses, and the committed files."""
+
+import numpy as np
+import pytest
+from pydrake.geometry import Capsule
+from pydrake.multibody.tree import RevoluteJoint
+
+from grasp import hand, model_generator
+from grasp.objects import MODELS_DIR
+
+
+def test_committed_models_match_their_generator():
+    for filename, make in model_generator.GENERATORS.items():
+        assert (MODELS_DIR / filename).read_text() == make(), (
+            f"models/{filename} is stale: run python -m grasp.model_generator")
+
+
+def test_hand_has_five_digits_of_three_capsules(box_diagram):
+    plant, inspector = box_diagram.plant, box_diagram.scene_graph.model_inspector()
+    for digit in hand.DIGITS:
+        for k in (1, 2, 3):
+            body = plant.GetBodyByName(f"{digit}_{k}", box_diagram.hand_instance)
+            geometries = plant.GetCollisionGeometriesForBody(body)
+            assert len(geometries) == 1
+            assert isinstance(inspector.GetShape(geometries[0]), Capsule)
+    palm = plant.GetBodyByName("palm", box_diagram.hand_instance)
+    size = inspector.GetShape(plant.GetCollisionGeometriesForBody(palm)[0]).size()
+    np.testing.assert_allclose(size, [0.09, 0.09, 0.025])
+
+
+def test_each_digit_base_is_a_universal_joint(box_diagram):
+    """Abduction then flexion: two revolute axes that intersect and are orthogonal."""
+    plant = box_diagram.plant
+    context = plant.CreateDefaultContext()
+    for digit in hand.DIGITS:
+        abd = plant.GetJointByName(f"{digit}_abd")
+        flex = plant.GetJointByName(f"{digit}_flex1")
+        assert isinstance(abd, RevoluteJoint) and isinstance(flex, RevoluteJoint)
+        assert abd.child_body() == flex.parent_body()  # the knuckle link between them
+        digit_mass = sum(plant.GetBodyByName(f"{digit}_{k}").default_mass() for k in (1, 2, 3))
+        assert abd.child_body().default_mass() < 0.1 * digit_mass
+        X_WA = abd.frame_on_child().CalcPoseInWorld(context)
+        X_WF = flex.frame_on_child().CalcPoseInWorld(context)
+        axis_abd = X_WA.rotation().multiply(abd.revolute_axis())
+        axis_flex = X_WF.rotation().multiply(flex.revolute_axis())
+        assert np.linalg.norm(X_WA.translation() - X_WF.translation()) < 1e-9
+        assert abs(np.dot(axis_abd, axis_flex)) < 1e-9
+
+
+def test_hand_mass_and_joint_limits_are_human_like(box_diagram):
+    plant = box_diagram.plant
+    mass = sum(plant.GetBodyByName(name).default_mass() for name in hand.HAND_BODIES)
+    assert 0.3 < mass < 0.5
+    for digit in hand.FINGERS:
+        lower, upper = (plant.GetJointByName(f"{digit}_flex1").position_lower_limits()[0],
+                        plant.GetJointByName(f"{digit}_flex1").position_upper_limits()[0])
+        assert -0.5 < lower < 0 and np.radians(80) < upper < np.radians(100)
+    wrist = plant.GetJointByName("wrist_yaw")
+    assert wrist.position_lower_limits()[0] <= -np.pi / 2
+    assert wrist.position_upper_limits()[0] >= np.pi / 2
+    assert plant.num_actuators() == 24
+
+
+@pytest.mark.parametrize("name", ["box", "mug", "banana"])
+def test_objects_rest_at_z_zero_with_realistic_mass(name):
+    from grasp.config import load_config
+    from grasp.diagram import make_grasp_diagram
+    config = load_config()
+    config.scene.object = name
+    grasp = make_grasp_diagram(config)
+    assert 0.05 <= grasp.object_body.default_mass() <= 0.3
+    lowest = grasp.object_corners_B[:, 2].min()
+    assert abs(lowest) < 1e-6
+
+
+def test_mug_collision_geometry_is_not_its_convex_hull(config):
+    """A point in the mug's opening, and one in the handle's hole, are outside its geometry."""
+    from grasp.diagram import make_grasp_diagram
+    config.scene.object = "mug"  # placed at the origin, unturned
+    grasp = make_grasp_diagram(config)
+    context = grasp.diagram.CreateDefaultContext()
+    sg_context = grasp.scene_graph.GetMyContextFromRoot(context)
+    query = grasp.scene_graph.get_query_output_port().Eval(sg_context)
+    mug = model_generator.MUG
+    inside_opening = [0.0, 0.0, 0.06]
+    inside_handle_hole = [mug["outer_radius_m"] + 0.010, 0.0, 0.047]
+    mug_geometries = set(grasp.plant.GetCollisionGeometriesForBody(grasp.object_body))
+    for point in (inside_opening, inside_handle_hole):
+        distances = [d.distance for d in query.ComputeSignedDistanceToPoint(point)
+                     if d.id_G in mug_geometries]
+        assert min(distances) > 0.004, point
+    # ... while the wall itself is solid.
+    on_wall = [mug["outer_radius_m"] - mug["wall_m"] / 2, 0.0, 0.05]
+    assert min(d.distance for d in query.ComputeSignedDistanceToPoint(on_wall)
+               if d.id_G in mug_geometries) < 0
