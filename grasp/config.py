@@ -47,7 +47,7 @@ class ControllerConfig:
     """The basis-action controllers."""
 
     # Python controllers act at this rate; the plant's implicit PD acts at every step.
-    control_period_s: float = 0.01
+    control_period_s: float = 0.02
     palm: GainsConfig = field(default_factory=lambda: GainsConfig(
         kp=3000.0, damping_ratio=1.0, ki_per_s=4.0))
     wrist: GainsConfig = field(default_factory=lambda: GainsConfig(kp=20.0, damping_ratio=1.0))

@@ -5,7 +5,7 @@ plant:
   contact_model: point
   discrete_contact_approximation: lagged
 controller:
-  control_period_s: 0.01
+  control_period_s: 0.02
   palm: {kp: 3000.0, damping_ratio: 1.0, ki_per_s: 4.0}
   wrist: {kp: 20.0, damping_ratio: 1.0, ki_per_s: 0.0}
   finger: {kp: 1.0, damping_ratio: 1.0, ki_per_s: 0.0}
