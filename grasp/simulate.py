@@ -159,7 +159,7 @@ def describe(result: SequenceResult) -> str:
         s = samples[-1]
         segments = ", ".join(sorted(s.object_segments)) or "nothing"
         lines.append(f"{index + 1}. {name:9s} until t = {s.time_s:5.2f} s: object "
-                     f"{100 * s.object_clearance_m:5.1f} cm above the table; touching it: {segments}")
+                     f"{round(100 * s.object_clearance_m, 1) + 0.0:5.1f} cm above the table; touching it: {segments}")
     deepest = max((max(s.max_object_depth_m, s.max_table_depth_m) for s in result.samples),
                   default=0.0)
     lines.append(f"deepest hand penetration {1000 * deepest:.2f} mm; {result.plant_steps} plant "
