@@ -1,0 +1,166 @@
+"""Grasp quality: the Ferrari–Canny epsilon (L1) of point contacts.
+
+Each contact's Coulomb cone is approximated by a pyramid of `edges` forces
+f = n + μ (cos θ t1 + sin θ t2) (unit normal component); each edge gives the primitive wrench
+w = [f; (p − c) × f / L]. Epsilon is the radius of the largest ball about the origin inside the
+convex hull of all primitive wrenches, and 0 when the origin is not strictly inside it.
+
+How it is fast and still exact. The full hull of 80–160 points in 6-D has thousands of facets
+(about 26 ms and 114 ms with scipy's Qhull), yet only the facet nearest the origin matters.
+`support_epsilon` grows an inner hull Q from a few support points, the way EPA does: Q's facet
+nearest the origin has normal u and offset b; if no wrench reaches beyond b along u (the
+support function h(u) = max_i w_i·u equals b), that plane also supports the whole hull P, and
+since the ball of radius b fits in Q ⊂ P, epsilon is exactly b. Otherwise the support points of
+the nearest facets are added to Q and the step repeats. Q ends up with a small fraction of P's
+vertices and facets. `hull_epsilon` is the plain full-hull evaluation it is tested against.
+"""
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+MIN_WRENCHES = 7  # a full-dimensional hull in 6-D needs at least 7 points
+
+
+def _points_array(name, value):
+    array = np.asarray(value, dtype=float)
+    if array.size == 0:
+        return array.reshape(0, 3)
+    if array.ndim == 1 and array.size == 3:
+        array = array.reshape(1, 3)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"ferrari_canny: {name} must have shape (n, 3), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"ferrari_canny: {name} contains NaN or infinite values")
+    return array
+
+
+def _tangents(normals):
+    """Two unit tangents per unit normal, orthogonal to it and to each other."""
+    # Cross with the coordinate axis least aligned with each normal: never near-parallel.
+    axes = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    t1 = np.cross(normals, axes)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(normals, t1)
+    return t1, t2
+
+
+def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None):
+    """The (n·edges) x 6 primitive wrenches, and the torque scale L used.
+
+    Contacts whose normal has zero length are dropped (no cone can be built there). L is
+    `length` if given, else the largest distance of the points from `center`.
+    """
+    points = _points_array("points", points)
+    normals = _points_array("normals", normals)
+    center = np.asarray(center, dtype=float).reshape(-1)
+    if center.shape != (3,) or not np.all(np.isfinite(center)):
+        raise ValueError(f"ferrari_canny: center must be 3 finite numbers, got {center}")
+    if points.shape != normals.shape:
+        raise ValueError(f"ferrari_canny: points {points.shape} and normals {normals.shape} "
+                         "differ in shape")
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), (len(points),)).copy()
+    if not np.all(np.isfinite(mu)):
+        raise ValueError("ferrari_canny: mu contains NaN or infinite values")
+    if np.any(mu < 0):
+        raise ValueError(f"ferrari_canny: mu must be >= 0, got {mu.min()}")
+    if int(edges) != edges or edges < 1:
+        raise ValueError(f"ferrari_canny: edges must be a positive integer, got {edges}")
+    if length is not None and not (np.isfinite(length) and length > 0):
+        raise ValueError(f"ferrari_canny: length must be a positive number, got {length}")
+    norms = np.linalg.norm(normals, axis=1)
+    keep = norms > 1e-12
+    points, normals, mu = points[keep], normals[keep] / norms[keep, None], mu[keep]
+    r = points - center
+    if length is None:
+        length = float(np.max(np.linalg.norm(r, axis=1))) if len(r) else 0.0
+    if len(points) == 0 or length <= 0:
+        return np.zeros((0, 6)), length
+    t1, t2 = _tangents(normals)
+    theta = 2 * np.pi * np.arange(int(edges)) / int(edges)
+    # forces[i, k] = n_i + mu_i (cos θ_k t1_i + sin θ_k t2_i)
+    forces = (normals[:, None, :] + mu[:, None, None]
+              * (np.cos(theta)[None, :, None] * t1[:, None, :]
+                 + np.sin(theta)[None, :, None] * t2[:, None, :]))
+    torques = np.cross(r[:, None, :], forces) / length
+    return np.concatenate([forces, torques], axis=2).reshape(-1, 6), length
+
+
+def _usable(wrenches):
+    """Unique wrenches, or None when they cannot enclose the origin in 6-D."""
+    if len(wrenches) < MIN_WRENCHES:
+        return None
+    unique = np.unique(np.round(wrenches, 12), axis=0)
+    if len(unique) < MIN_WRENCHES:
+        return None
+    scale = max(1.0, float(np.abs(unique).max()))
+    if np.linalg.matrix_rank(unique - unique.mean(axis=0), tol=1e-9 * scale) < 6:
+        return None  # flat: the hull has no interior
+    return unique
+
+
+def hull_epsilon(wrenches) -> float:
+    """Epsilon from the full convex hull (the plain reference evaluation)."""
+    points = _usable(np.asarray(wrenches, dtype=float))
+    if points is None:
+        return 0.0
+    return _full_hull_epsilon(points)
+
+
+def _full_hull_epsilon(points) -> float:
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        # Nearly degenerate input can defeat Qhull's exact merging; joggling the input by
+        # about 1e-11 of its size always gives a hull, with epsilon within that of exact.
+        hull = ConvexHull(points, qhull_options="QJ")
+    return float(max((-hull.equations[:, -1]).min(), 0.0))
+
+
+# Start directions: the 6 axes and the negative diagonal, a simplex about the origin.
+_START_DIRECTIONS = np.vstack([np.eye(6), -np.ones((1, 6)) / np.sqrt(6)])
+
+
+def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
+    """Epsilon by growing an inner hull until its nearest facet supports the whole hull."""
+    points = _usable(np.asarray(wrenches, dtype=float))
+    if points is None:
+        return 0.0
+    scale = float(np.abs(points).max())
+    in_hull = np.zeros(len(points), dtype=bool)
+    in_hull[np.argmax(points @ _START_DIRECTIONS.T, axis=0)] = True
+    if in_hull.sum() < MIN_WRENCHES:
+        in_hull[np.argmax(points @ -_START_DIRECTIONS.T, axis=0)] = True
+    try:
+        hull = ConvexHull(points[in_hull], incremental=True)
+        while True:
+            equations = hull.equations
+            offsets = -equations[:, 6]
+            k = min(batch, len(offsets))
+            nearest = np.argpartition(offsets, k - 1)[:k]
+            nearest = nearest[np.argsort(offsets[nearest])]
+            # Support values along the nearest facets' normals, over all wrenches.
+            reach = points @ equations[nearest, :6].T
+            best = np.argmax(reach, axis=0)
+            beyond = reach[best, np.arange(k)] > offsets[nearest] + tol * scale
+            new = np.unique(best[beyond])
+            new = new[~in_hull[new]]
+            if not beyond[0] or len(new) == 0:
+                # The nearest facet's plane supports the whole hull: epsilon is its offset.
+                return float(max(offsets[nearest[0]], 0.0))
+            in_hull[new] = True
+            hull.add_points(points[new])
+    except QhullError:
+        return _full_hull_epsilon(points)
+
+
+def ferrari_canny(points, normals, center, mu, *, edges=8, length=None) -> float:
+    """The L1 Ferrari–Canny epsilon of point contacts given in one frame.
+
+    points, normals: (n, 3) contact points and normals pointing into the object; center: the
+    object's centre of mass; mu: the friction coefficient (one, or one per contact); edges: the
+    friction pyramid's edge count; length: the torque scale L (the object's largest distance
+    from its centre of mass to its surface), by default the largest distance of the points from
+    the centre. Degenerate finite input gives 0; NaN or infinite input raises ValueError.
+    """
+    wrenches, _ = primitive_wrenches(points, normals, center, mu, edges=edges, length=length)
+    return support_epsilon(wrenches)

@@ -1,0 +1,96 @@
+"""The Ferrari–Canny epsilon: cases worked out by hand, and agreement with the full hull."""
+
+import numpy as np
+import pytest
+
+from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, support_epsilon
+
+
+def random_grasp(rng, n, mu=0.5, radius=0.05):
+    """n contacts on an ellipsoid, normals roughly inward: almost always force closure."""
+    p = rng.normal(size=(n, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    p *= radius * np.array([1.0, 1.0, 1.5])
+    normals = -p / np.linalg.norm(p, axis=1, keepdims=True) + 0.2 * rng.normal(size=(n, 3))
+    return p, normals, np.array([0.0, 0.0, 0.002]), mu
+
+
+def test_unit_cross_polytope_gives_one_over_root_six():
+    """The 12 wrenches ±e_i: the hull's facets are x·s = 1 for sign vectors s, at 1/√6."""
+    wrenches = np.vstack([np.eye(6), -np.eye(6)])
+    assert support_epsilon(wrenches) == pytest.approx(1 / np.sqrt(6), abs=1e-12)
+    assert hull_epsilon(wrenches) == pytest.approx(1 / np.sqrt(6), abs=1e-12)
+    # Shifted off the origin, the origin is outside: not a grasp.
+    assert support_epsilon(wrenches + 2.0) == 0.0 and hull_epsilon(wrenches + 2.0) == 0.0
+
+
+def test_frictionless_contacts_on_two_opposite_faces_give_zero():
+    points = [[0.03, 0, 0.05], [-0.03, 0, 0.05], [0.03, 0.01, 0.02], [-0.03, -0.01, 0.08]]
+    normals = [[-1, 0, 0], [1, 0, 0], [-1, 0, 0], [1, 0, 0]]
+    assert ferrari_canny(points, normals, [0, 0, 0.05], 0.0) == 0.0
+
+
+def test_two_hard_contacts_give_zero():
+    """With friction, two contacts still cannot resist a torque about the line through them."""
+    points = [[0.03, 0, 0.05], [-0.03, 0, 0.05]]
+    normals = [[-1, 0, 0], [1, 0, 0]]
+    assert ferrari_canny(points, normals, [0, 0, 0.05], 0.8) == 0.0
+
+
+def test_degenerate_finite_input_gives_zero_and_never_raises():
+    assert ferrari_canny(np.zeros((0, 3)), np.zeros((0, 3)), [0, 0, 0], 0.5) == 0.0
+    # One contact: 8 wrenches that cannot span wrench space.
+    assert ferrari_canny([[0.01, 0, 0]], [[-1, 0, 0]], [0, 0, 0], 0.5) == 0.0
+    same = np.tile([[0.01, 0.0, 0.0]], (10, 1))
+    assert ferrari_canny(same, np.tile([[-1, 0, 0]], (10, 1)), [0, 0, 0], 0.5) == 0.0
+    assert ferrari_canny(same, np.zeros((10, 3)), [0, 0, 0], 0.5) == 0.0  # no normals
+    # All points at the centre: no torque scale.
+    assert ferrari_canny(np.zeros((4, 3)), np.eye(3)[[0, 1, 2, 0]], [0, 0, 0], 0.5) == 0.0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_nan_or_infinite_input_raises(bad):
+    points = np.array([[0.03, 0, 0.05], [-0.03, 0, 0.05]])
+    normals = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    broken = points.copy()
+    broken[1, 2] = bad
+    with pytest.raises(ValueError, match="points contains NaN or infinite"):
+        ferrari_canny(broken, normals, [0, 0, 0], 0.5)
+    broken = normals.copy()
+    broken[0, 0] = bad
+    with pytest.raises(ValueError, match="normals contains NaN or infinite"):
+        ferrari_canny(points, broken, [0, 0, 0], 0.5)
+    with pytest.raises(ValueError, match="mu"):
+        ferrari_canny(points, normals, [0, 0, 0], bad)
+
+
+def test_agrees_with_the_full_hull_on_random_force_closure_grasps():
+    rng = np.random.default_rng(2026)
+    checked = 0
+    for n in (4, 6, 10, 20):
+        for _ in range(15):
+            points, normals, center, mu = random_grasp(rng, n)
+            wrenches, _ = primitive_wrenches(points, normals, center, mu)
+            reference = hull_epsilon(wrenches)
+            assert ferrari_canny(points, normals, center, mu) == pytest.approx(reference,
+                                                                                abs=1e-9)
+            checked += reference > 0
+    assert checked > 40  # most of them are force closure
+
+
+def test_value_is_scale_free_and_grows_with_friction():
+    rng = np.random.default_rng(0)
+    points, normals, center, mu = random_grasp(rng, 8)
+    base = ferrari_canny(points, normals, center, mu)
+    assert base > 0
+    # Scaling the object scales points and L together: the same epsilon.
+    assert ferrari_canny(points * 3, normals, center * 3, mu) == pytest.approx(base, rel=1e-9)
+    assert ferrari_canny(points, normals, center, 0.9) > base
+
+
+def test_default_length_is_the_largest_point_distance():
+    points = np.array([[0.03, 0, 0], [0, 0.04, 0], [0, 0, 0.05]])
+    _, length = primitive_wrenches(points, -points, [0, 0, 0], 0.5)
+    assert length == pytest.approx(0.05)
+    _, length = primitive_wrenches(points, -points, [0, 0, 0], 0.5, length=0.2)
+    assert length == 0.2
