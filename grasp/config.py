@@ -80,10 +80,29 @@ class SceneConfig:
 
 
 @dataclass
+class RewardConfig:
+    """R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re at every decision step (the paper's weights)."""
+
+    wp: float = 0.1  # per metre of approach toward the grasp centre
+    wc: float = 0.5  # per finger segment gained in contact
+    wq: float = 1000.0  # times the grasp quality epsilon, when a grasp is achieved
+    wv: float = 0.2  # per m/s of object speed
+    we: float = 0.001  # per N·m·s (or N·s) of effort, summed over the 24 actuators
+    # Rq is withheld while the object moves out of the palm (along +z of P) faster than this:
+    # a transient grasp, the object leaving the hand.
+    transient_speed_m_per_s: float = 0.005
+    friction_pyramid_edges: int = 8
+
+
+@dataclass
 class GraspConfig:
     plant: MultibodyPlantConfig = field(default_factory=_default_plant)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    # The learner chooses one basis action per decision step; rewards and quality are
+    # evaluated at the same rate.
+    decision_period_s: float = 0.1
 
 
 def _check_positive(name, value):
@@ -108,6 +127,18 @@ def validate(config: GraspConfig) -> GraspConfig:
     for name in ("palm_speed_m_per_s", "wrist_speed_rad_per_s", "finger_speed_rad_per_s",
                  "approach_align_tolerance_m"):
         _check_positive(f"controller.{name}", getattr(c, name))
+    _check_positive("decision_period_s", config.decision_period_s)
+    if config.decision_period_s < c.control_period_s:
+        raise ConfigError("decision_period_s must be at least controller.control_period_s, got "
+                          f"{config.decision_period_s} < {c.control_period_s}")
+    r = config.reward
+    for name in ("wp", "wc", "wq", "wv", "we", "transient_speed_m_per_s"):
+        value = getattr(r, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"reward.{name} must be a number >= 0, got {value!r}")
+    if r.friction_pyramid_edges < 3:
+        raise ConfigError("reward.friction_pyramid_edges must be at least 3, got "
+                          f"{r.friction_pyramid_edges}")
     s = config.scene
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")

@@ -7,6 +7,7 @@ net force stand for the patch), so that either plant contact model works.
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.multibody.plant import CalcContactFrictionFromSurfaceProperties
 
 from grasp import hand
 
@@ -21,6 +22,8 @@ class HandContact:
     nhat_W: np.ndarray  # unit normal pointing into the other body
     f_W: np.ndarray  # force on the other body
     depth_m: float
+    hand_geometry: object = None  # GeometryId of the hand's geometry
+    other_geometry: object = None
 
 
 def hand_contacts(plant, inspector, contact_results, hand_bodies):
@@ -38,11 +41,13 @@ def hand_contacts(plant, inspector, contact_results, hand_bodies):
         if a in hand_bodies and b not in hand_bodies:
             contacts.append(HandContact(hand_bodies[a], plant.get_body(b).name(),
                                         np.array(info.contact_point()), -np.array(pair.nhat_BA_W),
-                                        np.array(info.contact_force()), pair.depth))
+                                        np.array(info.contact_force()), pair.depth,
+                                        pair.id_A, pair.id_B))
         elif b in hand_bodies and a not in hand_bodies:
             contacts.append(HandContact(hand_bodies[b], plant.get_body(a).name(),
                                         np.array(info.contact_point()), np.array(pair.nhat_BA_W),
-                                        -np.array(info.contact_force()), pair.depth))
+                                        -np.array(info.contact_force()), pair.depth,
+                                        pair.id_B, pair.id_A))
     for i in range(contact_results.num_hydroelastic_contacts()):
         info = contact_results.hydroelastic_contact_info(i)
         surface = info.contact_surface()
@@ -56,11 +61,11 @@ def hand_contacts(plant, inspector, contact_results, hand_bodies):
         if body_m.index() in hand_bodies and body_n.index() not in hand_bodies:
             contacts.append(HandContact(hand_bodies[body_m.index()], body_n.name(),
                                         np.array(surface.centroid()), -n_into_m, -force_on_m,
-                                        0.0))
+                                        0.0, surface.id_M(), surface.id_N()))
         elif body_n.index() in hand_bodies and body_m.index() not in hand_bodies:
             contacts.append(HandContact(hand_bodies[body_n.index()], body_m.name(),
                                         np.array(surface.centroid()), n_into_m, force_on_m,
-                                        0.0))
+                                        0.0, surface.id_N(), surface.id_M()))
     return contacts
 
 
@@ -77,3 +82,22 @@ def digits_touching(contacts, other_name):
     """The set of digits (thumb, index, ...) with a segment touching `other_name`."""
     return {c.segment.split("_")[0] for c in contacts
             if c.other == other_name and c.segment != "palm"}
+
+
+class FrictionTable:
+    """The friction coefficient Drake uses for a pair of geometries, read from their
+    `drake:` proximity properties and combined as the plant combines them."""
+
+    def __init__(self, inspector):
+        self._inspector = inspector
+        self._cache = {}
+
+    def mu(self, geometry_a, geometry_b) -> float:
+        key = (geometry_a, geometry_b)
+        if key not in self._cache:
+            frictions = [self._inspector.GetProximityProperties(g).GetProperty(
+                "material", "coulomb_friction") for g in key]
+            combined = CalcContactFrictionFromSurfaceProperties(*frictions)
+            # In discrete mode Drake uses the dynamic coefficient only.
+            self._cache[key] = combined.dynamic_friction()
+        return self._cache[key]

@@ -32,6 +32,7 @@ def held_grasp_summary(result):
         and "thumb" in digits and len(digits) >= 2,
         "max_object_depth_m": max(s.max_object_depth_m for s in result.samples),
         "max_table_depth_m": max(s.max_table_depth_m for s in result.samples),
+        "hold_object_depth_m": max((s.max_object_depth_m for s in hold), default=0.0),
     }
 
 

@@ -6,7 +6,9 @@ exported ports, by name:
 - output `state`: the 29-D state in the palm frame (state.STATE_NAMES);
 - outputs `contact_results`, `joint_torques` (the actuation actually applied to the hand's 24
   actuators, PD included, N or N·m), `hand_state`, `object_state`, `desired_state`,
-  `feedforward`, `active_action`.
+  `feedforward`, `active_action`;
+- outputs of the grasp quality (`epsilon`, `segments_in_contact`, `contact_flags`) and of the
+  reward (`reward`, `reward_terms`: Rp, Rc, Rq, Rv, Re), and `effort` (∫ Σ|τ| dt since t = 0).
 """
 
 from dataclasses import dataclass
@@ -20,8 +22,10 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 
 from grasp import actions, hand
 from grasp.config import GraspConfig
-from grasp.objects import (ObjectSource, add_package, collision_box_corners, package_url,
-                           place_object, resolve_object, the_free_body)
+from grasp.objects import (ObjectSource, add_package, collision_box_corners, max_surface_distance,
+                           package_url, place_object, resolve_object, the_free_body)
+from grasp.quality_system import GraspQualitySystem
+from grasp.reward import RewardSystem, make_effort_integrator
 from grasp.state import GraspStateObserver
 
 
@@ -37,6 +41,9 @@ class GraspDiagram:
     object_source: ObjectSource
     object_corners_B: np.ndarray  # bounding-box corners of the object's collision geometry
     commander: actions.HandCommander
+    quality: GraspQualitySystem
+    reward: RewardSystem
+    object_length_m: float  # the torque scale L of the grasp quality
     visualizer: object = None
     meshcat: Meshcat = None
 
@@ -149,10 +156,36 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
 
+    length_m = max_surface_distance(plant, scene.scene_graph, object_body,
+                                    object_body.default_com())
+    quality = builder.AddSystem(GraspQualitySystem(
+        plant, scene.scene_graph, hand_instance, object_body, length_m,
+        edges=config.reward.friction_pyramid_edges))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    quality.GetInputPort("contact_results"))
+    builder.Connect(object_state, quality.GetInputPort("object_state"))
+    torques = plant.get_net_actuation_output_port(hand_instance)
+    effort = builder.AddSystem(make_effort_integrator(len(hand.HAND_JOINTS),
+                                                      config.plant.time_step))
+    builder.Connect(torques, effort.get_input_port())
+    reward = builder.AddSystem(RewardSystem(config.reward, config.decision_period_s,
+                                            object_body.default_com()))
+    builder.Connect(observer.GetOutputPort("state"), reward.GetInputPort("state"))
+    builder.Connect(object_state, reward.GetInputPort("object_state"))
+    builder.Connect(quality.GetOutputPort("epsilon"), reward.GetInputPort("epsilon"))
+    builder.Connect(quality.GetOutputPort("segments_in_contact"),
+                    reward.GetInputPort("segments_in_contact"))
+    builder.Connect(effort.get_output_port(), reward.GetInputPort("effort"))
+
     builder.ExportInput(commander.GetInputPort("action"), "action")
     builder.ExportOutput(observer.GetOutputPort("state"), "state")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
-    builder.ExportOutput(plant.get_net_actuation_output_port(hand_instance), "joint_torques")
+    builder.ExportOutput(torques, "joint_torques")
+    builder.ExportOutput(effort.get_output_port(), "effort")
+    for name in ("epsilon", "segments_in_contact", "contact_flags"):
+        builder.ExportOutput(quality.GetOutputPort(name), name)
+    builder.ExportOutput(reward.GetOutputPort("reward"), "reward")
+    builder.ExportOutput(reward.GetOutputPort("reward_terms"), "reward_terms")
     builder.ExportOutput(hand_state, "hand_state")
     builder.ExportOutput(object_state, "object_state")
     builder.ExportOutput(commander.GetOutputPort("desired_state"), "desired_state")
@@ -170,7 +203,8 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                         config=config, hand_instance=hand_instance,
                         object_instance=object_instance, object_body=object_body,
                         object_source=object_source, object_corners_B=scene.object_corners_B,
-                        commander=commander, visualizer=visualizer, meshcat=meshcat)
+                        commander=commander, quality=quality, reward=reward,
+                        object_length_m=length_m, visualizer=visualizer, meshcat=meshcat)
 
 
 def _set_gains(plant, config: GraspConfig, joints, actuators):

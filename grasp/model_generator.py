@@ -299,6 +299,20 @@ class _Parts:
         self.xml.append(_capsule_geometry(name, radius, length, tuple(xyz) + tuple(rpy),
                                           OBJECT_CONTACT, color))
 
+    def add_foot(self, name, radius, xyz):
+        """A small collision-only sphere under a flat base (no mass, no visual).
+
+        Point contact between two boxes (or a cylinder and a box) reports one point, the
+        deepest, so a box resting on the table rocks from corner to corner at every step. Feet
+        at the base's corners give it several points to stand on, as Drake's own manipulation
+        examples do for bricks.
+        """
+        self.xml.append(f"""      <collision name="{name}_collision">
+        <pose>{_fmt(tuple(xyz) + (0, 0, 0))}</pose>
+        <geometry><sphere><radius>{radius:.6g}</radius></sphere></geometry>
+{_contact_props(**OBJECT_CONTACT)}      </collision>
+""")
+
     def mass_properties(self, mass):
         volume = sum(p[0] for p in self.parts)
         com = sum(p[0] * p[1] for p in self.parts) / volume
@@ -343,11 +357,19 @@ def _finish(name, description, parts, mass):
 
 BOX_SIZE_M = (0.06, 0.06, 0.10)
 BOX_MASS_KG = 0.15
+FOOT_RADIUS_M = 0.002
+FOOT_DROP_M = 0.0002  # the feet reach this far below the flat base, which never touches
 
 
 def box_sdf():
     parts = _Parts()
-    parts.add_box("box", BOX_SIZE_M, (0, 0, BOX_SIZE_M[2] / 2), 0.0, (0.85, 0.35, 0.20, 1.0))
+    parts.add_box("box", BOX_SIZE_M, (0, 0, FOOT_DROP_M + BOX_SIZE_M[2] / 2), 0.0,
+                  (0.85, 0.35, 0.20, 1.0))
+    inset = FOOT_RADIUS_M
+    for k, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        parts.add_foot(f"foot_{k}", FOOT_RADIUS_M,
+                       (sx * (BOX_SIZE_M[0] / 2 - inset), sy * (BOX_SIZE_M[1] / 2 - inset),
+                        FOOT_RADIUS_M))
     return _finish("box", "Training object: a 6 x 6 x 10 cm box, 0.15 kg.", parts, BOX_MASS_KG)
 
 
@@ -366,9 +388,16 @@ def mug_sdf():
     for k in range(n):
         yaw = 2 * math.pi * k / n
         parts.add_box(f"wall_{k}", (wall, chord, h - MUG["base_m"]),
-                      (r_mid * math.cos(yaw), r_mid * math.sin(yaw), MUG["base_m"] + (h - MUG["base_m"]) / 2),
-                      yaw, color)
-    parts.add_cylinder("base", r_out - wall / 2, MUG["base_m"], (0, 0, MUG["base_m"] / 2), color)
+                      (r_mid * math.cos(yaw), r_mid * math.sin(yaw),
+                       FOOT_DROP_M + MUG["base_m"] + (h - MUG["base_m"]) / 2), yaw, color)
+    base_radius = r_out - wall / 2
+    parts.add_cylinder("base", base_radius, MUG["base_m"],
+                       (0, 0, FOOT_DROP_M + MUG["base_m"] / 2), color)
+    for k in range(8):
+        angle = 2 * math.pi * (k + 0.5) / 8
+        parts.add_foot(f"foot_{k}", FOOT_RADIUS_M,
+                       ((base_radius - FOOT_RADIUS_M) * math.cos(angle),
+                        (base_radius - FOOT_RADIUS_M) * math.sin(angle), FOOT_RADIUS_M))
     # Handle on +x: two horizontal capsules and a vertical one, 2.5 cm out from the wall.
     hr, reach = MUG["handle_radius_m"], 0.025
     z_lo, z_hi = 0.025, 0.070
@@ -387,23 +416,45 @@ BANANA = dict(arc_radius_m=0.14, arc_angle_rad=math.radians(70), pieces=6, mass_
 
 
 def banana_sdf():
-    """A banana: capsules along a horizontal arc, lying on the table, about 18 cm end to end."""
+    """A banana: capsules along an arc about 19 cm end to end, lying on its curved side.
+
+    The arc is drawn in a horizontal plane, bulging toward -x; the banana then rolls about its
+    long axis (y) until it rests on its thick middle and both tips, as a real one does. The
+    model is built in that rest pose, so it starts still.
+    """
     parts = _Parts()
     color = (0.95, 0.85, 0.20, 1.0)
     R, phi, n = BANANA["arc_radius_m"], BANANA["arc_angle_rad"], BANANA["pieces"]
-    r_max = max(BANANA["radii_m"])
-    # The arc lies in the x-y plane, bulging toward -x, centred on y = 0.
+    radii = BANANA["radii_m"]
+    r_mid, r_tip = max(radii), radii[0]
     angles = [-phi / 2 + phi * (k + 0.5) / n for k in range(n)]
     seg_len = 2 * R * math.sin(phi / (2 * n))
-    x0 = R * math.cos(0.0)
-    for k, (a, r) in enumerate(zip(angles, BANANA["radii_m"])):
-        x = x0 - R * math.cos(a)  # 0 at the middle, growing toward the tips
-        y = R * math.sin(a)
-        # The capsule's axis along the arc's tangent (sin a, cos a), in the x-y plane.
-        yaw = math.pi / 2 - a
-        parts.add_capsule(f"piece_{k}", r, seg_len, (x, y, r_max), (0, math.pi / 2, yaw), color)
-    return _finish("banana", "Unseen test object: a banana, six capsules on an arc about 18 cm "
-                   "end to end, 0.12 kg.", parts, BANANA["mass_kg"])
+    # Roll: the tip end-spheres (at x_tip) and the middle come to the same lowest height.
+    x_tip = R * (1 - math.cos(phi / 2))
+    roll = math.asin((r_mid - r_tip) / x_tip)
+    R_roll = _rpy_matrix((0.0, roll, 0.0))
+    pieces = []
+    for a, r in zip(angles, radii):
+        centre = R_roll @ np.array([R * (1 - math.cos(a)), R * math.sin(a), r_mid])
+        # The capsule's axis along the arc's tangent (sin a, cos a), then rolled.
+        rotation = R_roll @ _rpy_matrix((0.0, math.pi / 2, math.pi / 2 - a))
+        pieces.append((centre, rotation, r))
+    # The lowest point of any end sphere comes to z = 0.
+    lowest = min(min((c + s * seg_len / 2 * Rm[:, 2])[2] for s in (-1, 1)) - r
+                 for c, Rm, r in pieces)
+    for k, (centre, rotation, r) in enumerate(pieces):
+        parts.add_capsule(f"piece_{k}", r, seg_len, tuple(centre - [0, 0, lowest]),
+                          _matrix_rpy(rotation), color)
+    return _finish("banana", "Unseen test object: a banana, six capsules on an arc about 19 cm "
+                   "end to end, 0.12 kg, resting on its curved side.", parts, BANANA["mass_kg"])
+
+
+def _matrix_rpy(R):
+    """Roll-pitch-yaw (SDF's fixed-axis x-y-z) of a rotation matrix, away from gimbal lock."""
+    pitch = math.asin(-max(-1.0, min(1.0, R[2, 0])))
+    roll = math.atan2(R[2, 1], R[2, 2])
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    return (roll, pitch, yaw)
 
 
 TABLE_SIZE_M = (1.2, 1.2, 0.05)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Role, SceneGraph
+from pydrake.geometry import Box, Capsule, Cylinder, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -121,3 +121,39 @@ def place_object(plant: MultibodyPlant, body, X_MB: RigidTransform, xy, yaw) -> 
     """Sets the free body's default pose so that the model frame is at (x, y, 0) with yaw."""
     X_WM = RigidTransform(RotationMatrix.MakeZRotation(yaw), [xy[0], xy[1], 0.0])
     plant.SetDefaultFloatingBaseBodyPose(body, X_WM @ X_MB)
+
+
+def max_surface_distance(plant: MultibodyPlant, scene_graph: SceneGraph, body, p_BQ) -> float:
+    """The largest distance from the point Q (body frame) to the body's collision geometry.
+
+    Exact for boxes, spheres, capsules and cylinders; for other shapes the corners of the
+    geometry's bounding box (an upper bound).
+    """
+    inspector = scene_graph.model_inspector()
+    p_BQ = np.asarray(p_BQ, dtype=float)
+    farthest = 0.0
+    for geometry_id in plant.GetCollisionGeometriesForBody(body):
+        shape = inspector.GetShape(geometry_id)
+        X_BG = inspector.GetPoseInFrame(geometry_id)
+        p_GQ = X_BG.inverse().multiply(p_BQ)
+        if isinstance(shape, Sphere):
+            distance = np.linalg.norm(p_GQ) + shape.radius()
+        elif isinstance(shape, Capsule):
+            half = shape.length() / 2
+            distance = max(np.linalg.norm(p_GQ - [0, 0, s]) for s in (-half, half)) + \
+                shape.radius()
+        elif isinstance(shape, Cylinder):
+            half = shape.length() / 2
+            radial = np.linalg.norm(p_GQ[:2])
+            distance = max(np.hypot(p_GQ[2] - s, radial + shape.radius()) for s in (-half, half))
+        elif isinstance(shape, Box):
+            half = np.array([shape.width(), shape.depth(), shape.height()]) / 2
+            distance = np.linalg.norm(np.abs(p_GQ) + half)
+        else:
+            obb = inspector.GetObbInGeometryFrame(geometry_id)
+            X_GO = obb.pose()
+            corners = [X_GO.multiply(obb.half_width() * np.array([sx, sy, sz]))
+                       for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+            distance = max(np.linalg.norm(c - p_GQ) for c in corners)
+        farthest = max(farthest, float(distance))
+    return farthest

@@ -101,7 +101,8 @@ def test_action_input_must_name_a_basis_action(config):
 
 
 def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
-    grasp = make_grasp_diagram(config)  # the box: its centre of mass 5 cm above its origin
+    grasp = make_grasp_diagram(config)  # the box
+    p_BoBcm = grasp.object_body.default_com()
     plant = grasp.plant
     context = grasp.diagram.CreateDefaultContext()
     pc = grasp.plant_context(context)
@@ -115,7 +116,7 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
     R_PO = RollPitchYaw(0.2, -0.1, 0.3).ToRotationMatrix()
     R_WO = RotationMatrix(R_WP) @ R_PO
     p_WO = np.array([0.1 + 0.02, 0.2 + 0.03, 0.3 - 0.05])  # centre of mass
-    p_WBo = p_WO - R_WO.multiply([0, 0, 0.05])
+    p_WBo = p_WO - R_WO.multiply(p_BoBcm)
     plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WO, p_WBo))
     v_WO = np.array([0.1, -0.2, 0.3])
     plant.SetFreeBodySpatialVelocity(pc, grasp.object_body,

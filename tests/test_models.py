@@ -63,14 +63,16 @@ def test_hand_mass_and_joint_limits_are_human_like(box_diagram):
 
 @pytest.mark.parametrize("name", ["box", "mug", "banana"])
 def test_objects_rest_at_z_zero_with_realistic_mass(name):
+    """Placed at z = 0 the object touches the table, without sinking into it."""
     from grasp.config import load_config
     from grasp.diagram import make_grasp_diagram
+    from grasp.simulate import GraspProbe
     config = load_config()
     config.scene.object = name
     grasp = make_grasp_diagram(config)
     assert 0.05 <= grasp.object_body.default_mass() <= 0.3
-    lowest = grasp.object_corners_B[:, 2].min()
-    assert abs(lowest) < 1e-6
+    context = grasp.diagram.CreateDefaultContext()
+    assert abs(GraspProbe(grasp).object_clearance(context)) < 2e-5
 
 
 def test_mug_collision_geometry_is_not_its_convex_hull(config):

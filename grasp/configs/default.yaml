@@ -86,6 +86,16 @@ controller:
       little_flex1: 1.50
       little_flex2: 1.60
       little_flex3: 1.20
+reward:
+  # The paper's weights: R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re.
+  wp: 0.1
+  wc: 0.5
+  wq: 1000.0
+  wv: 0.2
+  we: 0.001
+  transient_speed_m_per_s: 0.005
+  friction_pyramid_edges: 8
+decision_period_s: 0.1
 scene:
   object: box
   object_xy_m: [0.0, 0.0]

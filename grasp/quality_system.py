@@ -1,0 +1,91 @@
+"""The grasp-quality system: Ferrari–Canny epsilon from the plant's contact results.
+
+Inputs `contact_results` (the plant's) and `object_state` (the object's q, v). It uses only the
+contacts between the hand and the target object, with each contact's friction as the plant
+combines it and the torque scale L of the object's geometry (its largest distance from its
+centre of mass to its surface). Outputs:
+- `epsilon`: the quality, 0 when not force closure;
+- `segments_in_contact`: how many of the 15 phalanges touch the object;
+- `contact_flags`: 1 for each hand body touching the object, in hand.HAND_BODIES order (palm
+  first, then thumb_1 ... little_3).
+The three outputs share one cached computation, and nothing evaluates them at plant steps:
+the reward and the learner read them at the decision rate.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.common.value import AbstractValue
+from pydrake.math import RotationMatrix
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from grasp import contacts, hand
+from grasp.quality import ferrari_canny
+
+
+@dataclass
+class QualityReading:
+    epsilon: float = 0.0
+    segments: tuple = ()  # names of the hand bodies touching the object
+    contacts: list = field(default_factory=list)
+
+
+class GraspQualitySystem(LeafSystem):
+    def __init__(self, plant, scene_graph, hand_instance, object_body, length_m, edges=8):
+        super().__init__()
+        self.set_name("grasp_quality")
+        self._plant = plant
+        self._hand_bodies = contacts.hand_body_map(plant, hand_instance)
+        self._inspector = scene_graph.model_inspector()
+        self._friction = contacts.FrictionTable(self._inspector)
+        self._object_name = object_body.name()
+        self._p_BoBcm_B = np.asarray(object_body.default_com(), dtype=float)
+        self._length = float(length_m)
+        self._edges = edges
+        self._contact_port = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate())
+        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self._reading = self.DeclareCacheEntry(
+            "grasp quality", ValueProducer(allocate=lambda: AbstractValue.Make(QualityReading()),
+                                           calc=self._calc_reading),
+            {self.all_input_ports_ticket()})
+        self.DeclareVectorOutputPort("epsilon", 1, self._calc_epsilon,
+                                     {self._reading.ticket()})
+        self.DeclareVectorOutputPort("segments_in_contact", 1, self._calc_count,
+                                     {self._reading.ticket()})
+        self.DeclareVectorOutputPort("contact_flags", len(hand.HAND_BODIES), self._calc_flags,
+                                     {self._reading.ticket()})
+
+    def reading(self, context) -> QualityReading:
+        return self._reading.Eval(context)
+
+    def _calc_reading(self, context, abstract_value):
+        results = self._contact_port.Eval(context)
+        on_object = [c for c in contacts.hand_contacts(self._plant, self._inspector, results,
+                                                       self._hand_bodies)
+                     if c.other == self._object_name]
+        x = self._object_port.Eval(context)
+        R_WO = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4])))
+        p_WOcm = x[4:7] + R_WO.multiply(self._p_BoBcm_B)
+        epsilon = 0.0
+        if on_object:
+            epsilon = ferrari_canny(
+                np.array([c.p_WC for c in on_object]), np.array([c.nhat_W for c in on_object]),
+                p_WOcm, np.array([self._friction.mu(c.hand_geometry, c.other_geometry)
+                                  for c in on_object]),
+                edges=self._edges, length=self._length)
+        abstract_value.set_value(QualityReading(
+            epsilon=epsilon, segments=tuple(sorted({c.segment for c in on_object})),
+            contacts=on_object))
+
+    def _calc_epsilon(self, context, output):
+        output.SetAtIndex(0, self.reading(context).epsilon)
+
+    def _calc_count(self, context, output):
+        segments = self.reading(context).segments
+        output.SetAtIndex(0, float(sum(s != "palm" for s in segments)))
+
+    def _calc_flags(self, context, output):
+        segments = set(self.reading(context).segments)
+        output.SetFromVector([1.0 if name in segments else 0.0 for name in hand.HAND_BODIES])
