@@ -15,6 +15,8 @@ Inputs: `state`, `object_state`, `epsilon`, `segments_in_contact`, `effort` (the
 integral). Outputs: `reward_terms` (Rp, Rc, Rq, Rv, Re, unweighted) and `reward` (the total).
 The outputs are computed from the current inputs and the values stored at the previous
 decision, so a learner deciding at the same instant reads the reward of the step just ended.
+Decisions fall at k·Δ exactly (Drake's periodic event times); a caller that stops the
+simulator there (`AdvanceTo(k * decision_period_s)`) reads the same.
 """
 
 import numpy as np
