@@ -1,9 +1,12 @@
-"""Benchmark: plant steps per wall second of the scripted grasp, with every system in place.
+"""Benchmark: plant steps per wall second of the scripted grasp, with every system in place,
+and the time of one grasp-quality evaluation.
 
-For each object it times the scripted grasp (approach, close, lift, hold) on the full diagram,
-several times, and reports the median with min and max. The baseline, measured in the same run,
-is the same plant replaying the same commands from C++ sources (no Python system at all), so
-`overhead_ratio` is what the diagram's own systems cost.
+For each object it times the scripted grasp (approach, close, lift, hold) on the full diagram
+(basis actions, state, grasp quality and reward included), several times, and reports the
+median with min and max. The baseline, measured in the same run, is the same plant replaying
+the same commands from C++ sources (no Python system at all), so `overhead_ratio` is what the
+diagram's own systems cost. The grasp quality is timed on random force-closure grasps against
+a plain full-hull evaluation of the same wrenches, in the same run.
 """
 
 import json
@@ -21,6 +24,7 @@ from grasp import actions
 from grasp.config import load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.objects import resolve_object
+from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts
 from grasp.recording import write_atomically
 from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence
 
@@ -137,6 +141,26 @@ def bench_object(config, name, runs, steps):
     return result
 
 
+def bench_quality(n_contacts, trials=40, seed=0):
+    """Median ms of one epsilon evaluation, ours and the plain full hull, on the same grasps."""
+    rng = np.random.default_rng(seed)
+    ours, plain, largest_difference = [], [], 0.0
+    for _ in range(trials):
+        points, normals, center, mu = random_contacts(rng, n_contacts)
+        wrenches, _ = primitive_wrenches(points, normals, center, mu)
+        start = time.perf_counter()
+        epsilon = ferrari_canny(points, normals, center, mu)
+        middle = time.perf_counter()
+        reference = hull_epsilon(wrenches)
+        end = time.perf_counter()
+        ours.append(1e3 * (middle - start))
+        plain.append(1e3 * (end - middle))
+        largest_difference = max(largest_difference, abs(epsilon - reference))
+    return {"ms": statistics.median(ours), "plain_hull_ms": statistics.median(plain),
+            "speedup": statistics.median(plain) / statistics.median(ours),
+            "max_abs_difference": largest_difference, "trials": trials}
+
+
 def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_path=None,
               out=print):
     config = load_config(config_path)
@@ -157,6 +181,15 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             f"plant alone {result['plant_only_steps_per_s']['median']:,.0f} steps/s, "
             f"overhead x{result['overhead_ratio']:.3f}; {result['paper_ratio']:.1f}x the "
             "paper's 250 frames/s")
+    for n in (10, 20):
+        q = bench_quality(n)
+        report[f"quality_ms_{n}x8"] = q["ms"]
+        report[f"quality_plain_hull_ms_{n}x8"] = q["plain_hull_ms"]
+        report[f"quality_speedup_{n}x8"] = q["speedup"]
+        report[f"quality_max_abs_difference_{n}x8"] = q["max_abs_difference"]
+        out(f"grasp quality, {n} contacts x 8 edges: {q['ms']:.2f} ms (plain full hull "
+            f"{q['plain_hull_ms']:.1f} ms, x{q['speedup']:.1f}; largest difference "
+            f"{q['max_abs_difference']:.1e}; the paper's 21.4 ms)")
     first = report["objects"][objects[0]]
     # Top-level keys for the first object (the box by default), as later issues extend them.
     report["sim_steps_per_s"] = first["sim_steps_per_s"]["median"]

@@ -164,3 +164,16 @@ def ferrari_canny(points, normals, center, mu, *, edges=8, length=None) -> float
     """
     wrenches, _ = primitive_wrenches(points, normals, center, mu, edges=edges, length=length)
     return support_epsilon(wrenches)
+
+
+def random_contacts(rng, n, mu=0.5, radius_m=0.05):
+    """n contacts on an ellipsoid with normals roughly inward, for tests and benchmarks.
+
+    Returns (points, normals, center, mu); with friction it is almost always force closure.
+    """
+    points = rng.normal(size=(n, 3))
+    points /= np.linalg.norm(points, axis=1, keepdims=True)
+    points *= radius_m * np.array([1.0, 1.0, 1.5])
+    normals = (-points / np.linalg.norm(points, axis=1, keepdims=True)
+               + 0.2 * rng.normal(size=(n, 3)))
+    return points, normals, np.array([0.0, 0.0, 0.002]), mu

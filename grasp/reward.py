@@ -8,8 +8,8 @@ R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re for the decision step that en
   moves out of the palm along its normal (+z of P) faster than `transient_speed_m_per_s`;
 - Rv: the object's speed (its centre of mass, in the world), m/s;
 - Re: the effort, the integral over the step of Σ|τ| over the 24 actuators, from the actuation
-  actually applied (PD included). The integral runs in C++ at every plant step (a symbolic
-  discrete system), so no Python acts there.
+  actually applied (PD included). The integral runs in C++ at every plant step (Drake
+  primitives), so no Python acts there.
 
 Inputs: `state`, `object_state`, `epsilon`, `segments_in_contact`, `effort` (the running
 integral). Outputs: `reward_terms` (Rp, Rc, Rq, Rv, Re, unweighted) and `reward` (the total).
@@ -23,9 +23,9 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RotationMatrix
-from pydrake.symbolic import Variable, abs as symbolic_abs
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
-from pydrake.systems.primitives import SymbolicVectorSystem
+from pydrake.systems.framework import (BasicVector, Diagram, DiagramBuilder, LeafSystem,
+                                       ValueProducer)
+from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation
 
 from grasp import hand
 from grasp.state import STATE_SIZE
@@ -33,16 +33,29 @@ from grasp.state import STATE_SIZE
 TERM_NAMES = ("Rp", "Rc", "Rq", "Rv", "Re")
 
 
-def make_effort_integrator(n_actuators: int, time_step_s: float) -> SymbolicVectorSystem:
-    """A discrete system whose state is ∫ Σ|τ_i| dt, updated at every plant step in C++."""
-    effort = Variable("effort")
-    torques = [Variable(f"tau_{i}") for i in range(n_actuators)]
-    total = sum(symbolic_abs(t) for t in torques)
-    system = SymbolicVectorSystem(state=[effort], input=torques,
-                                  dynamics=[effort + time_step_s * total], output=[effort],
-                                  time_period=time_step_s)
-    system.set_name("effort_integral")
-    return system
+def make_effort_integrator(n_actuators: int, time_step_s: float) -> Diagram:
+    """A discrete system whose output is ∫ Σ|τ_i| dt, updated at every plant step in C++.
+
+    Built from primitives because |τ| = 2·max(τ, 0) − τ: a saturation, a multiplexer and a
+    discrete linear system e[n+1] = e[n] + dt·(2·1ᵀ max(τ, 0) − 1ᵀ τ). (A symbolic system does
+    the same but evaluates its expression tree at every step, at about three times the cost.)
+    """
+    builder = DiagramBuilder()
+    positive = builder.AddSystem(Saturation(np.zeros(n_actuators),
+                                            np.full(n_actuators, np.inf)))
+    both = builder.AddSystem(Multiplexer([n_actuators, n_actuators]))
+    B = time_step_s * np.concatenate([np.full(n_actuators, 2.0), np.full(n_actuators, -1.0)])
+    integral = builder.AddSystem(LinearSystem(A=[[1.0]], B=B.reshape(1, -1), C=[[1.0]],
+                                              D=np.zeros((1, 2 * n_actuators)),
+                                              time_period=time_step_s))
+    torques = builder.ExportInput(positive.get_input_port(), "joint_torques")
+    builder.ConnectInput(torques, both.get_input_port(1))
+    builder.Connect(positive.get_output_port(), both.get_input_port(0))
+    builder.Connect(both.get_output_port(), integral.get_input_port())
+    builder.ExportOutput(integral.get_output_port(), "effort")
+    diagram = builder.Build()
+    diagram.set_name("effort_integral")
+    return diagram
 
 
 def reward_total(terms, weights) -> float:

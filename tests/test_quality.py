@@ -3,16 +3,8 @@
 import numpy as np
 import pytest
 
-from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, support_epsilon
-
-
-def random_grasp(rng, n, mu=0.5, radius=0.05):
-    """n contacts on an ellipsoid, normals roughly inward: almost always force closure."""
-    p = rng.normal(size=(n, 3))
-    p /= np.linalg.norm(p, axis=1, keepdims=True)
-    p *= radius * np.array([1.0, 1.0, 1.5])
-    normals = -p / np.linalg.norm(p, axis=1, keepdims=True) + 0.2 * rng.normal(size=(n, 3))
-    return p, normals, np.array([0.0, 0.0, 0.002]), mu
+from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
+                           support_epsilon)
 
 
 def test_unit_cross_polytope_gives_one_over_root_six():
@@ -69,7 +61,7 @@ def test_agrees_with_the_full_hull_on_random_force_closure_grasps():
     checked = 0
     for n in (4, 6, 10, 20):
         for _ in range(15):
-            points, normals, center, mu = random_grasp(rng, n)
+            points, normals, center, mu = random_contacts(rng, n)
             wrenches, _ = primitive_wrenches(points, normals, center, mu)
             reference = hull_epsilon(wrenches)
             assert ferrari_canny(points, normals, center, mu) == pytest.approx(reference,
@@ -80,7 +72,7 @@ def test_agrees_with_the_full_hull_on_random_force_closure_grasps():
 
 def test_value_is_scale_free_and_grows_with_friction():
     rng = np.random.default_rng(0)
-    points, normals, center, mu = random_grasp(rng, 8)
+    points, normals, center, mu = random_contacts(rng, 8)
     base = ferrari_canny(points, normals, center, mu)
     assert base > 0
     # Scaling the object scales points and L together: the same epsilon.
