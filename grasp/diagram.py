@@ -19,13 +19,14 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from grasp import actions, hand
 from grasp.config import GraspConfig
 from grasp.objects import (ObjectSource, add_package, collision_box_corners, max_surface_distance,
                            package_url, place_object, resolve_object, the_free_body)
 from grasp.quality_system import GraspQualitySystem
-from grasp.reward import RewardSystem, make_effort_integrator
+from grasp.reward import TERM_NAMES, RewardSystem, make_effort_integrator
 from grasp.state import GraspStateObserver
 
 
@@ -44,11 +45,17 @@ class GraspDiagram:
     quality: GraspQualitySystem
     reward: RewardSystem
     object_length_m: float  # the torque scale L of the grasp quality
+    reward_logger: object = None  # rows: Rp, Rc, Rq, Rv, Re, R, epsilon at every decision
     visualizer: object = None
     meshcat: Meshcat = None
 
     def plant_context(self, context: Context) -> Context:
         return self.plant.GetMyContextFromRoot(context)
+
+    def reward_log(self, context: Context):
+        """(times, rows) of the decisions so far; rows are Rp, Rc, Rq, Rv, Re, R, epsilon."""
+        log = self.reward_logger.FindLog(context)
+        return log.sample_times().copy(), log.data().T.copy()
 
     def object_mass_kg(self, context: Context = None) -> float:
         if context is None:
@@ -192,6 +199,15 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     builder.ExportOutput(commander.GetOutputPort("feedforward"), "feedforward")
     builder.ExportOutput(commander.GetOutputPort("active_action"), "active_action")
 
+    # The reward terms, the total and epsilon, logged in C++ at every decision.
+    decision_signals = builder.AddSystem(Multiplexer([len(TERM_NAMES), 1, 1]))
+    builder.Connect(reward.GetOutputPort("reward_terms"), decision_signals.get_input_port(0))
+    builder.Connect(reward.GetOutputPort("reward"), decision_signals.get_input_port(1))
+    builder.Connect(quality.GetOutputPort("epsilon"), decision_signals.get_input_port(2))
+    reward_logger = LogVectorOutput(decision_signals.get_output_port(), builder,
+                                    config.decision_period_s)
+    reward_logger.set_name("reward_log")
+
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
@@ -204,7 +220,8 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                         object_instance=object_instance, object_body=object_body,
                         object_source=object_source, object_corners_B=scene.object_corners_B,
                         commander=commander, quality=quality, reward=reward,
-                        object_length_m=length_m, visualizer=visualizer, meshcat=meshcat)
+                        object_length_m=length_m, reward_logger=reward_logger,
+                        visualizer=visualizer, meshcat=meshcat)
 
 
 def _set_gains(plant, config: GraspConfig, joints, actuators):

@@ -11,6 +11,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from grasp import actions, contacts
+from grasp.reward import TERM_NAMES
 from grasp.diagram import GraspDiagram
 from grasp.state import grasp_state
 
@@ -65,6 +66,8 @@ class SequenceResult:
     samples: list = field(default_factory=list)
     wall_time_s: float = 0.0
     plant_steps: int = 0
+    reward_times: np.ndarray = None  # decision times
+    reward_rows: np.ndarray = None  # Rp, Rc, Rq, Rv, Re, R, epsilon at each decision
 
     @property
     def sim_time_s(self):
@@ -146,6 +149,7 @@ def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None
             result.samples.append(probe.sample(context, index, name))
     result.wall_time_s = time.perf_counter() - start
     result.plant_steps = int(round(t / grasp.config.plant.time_step))
+    result.reward_times, result.reward_rows = grasp.reward_log(context)
     return result
 
 
@@ -160,6 +164,18 @@ def describe(result: SequenceResult) -> str:
         segments = ", ".join(sorted(s.object_segments)) or "nothing"
         lines.append(f"{index + 1}. {name:9s} until t = {s.time_s:5.2f} s: object "
                      f"{round(100 * s.object_clearance_m, 1) + 0.0:5.1f} cm above the table; touching it: {segments}")
+    if result.reward_rows is not None and len(result.reward_rows):
+        t_end = 0.0
+        lines.append("reward per step (sum over its decisions): "
+                     + "  ".join(f"{n:>7s}" for n in TERM_NAMES + ("R", "max eps")))
+        for index, (name, duration) in enumerate(result.steps):
+            t_start, t_end = t_end, t_end + duration
+            rows = result.reward_rows[(result.reward_times > t_start + 1e-9)
+                                      & (result.reward_times <= t_end + 1e-9)]
+            if len(rows):
+                sums = rows[:, :6].sum(axis=0)
+                lines.append(f"   {index + 1}. {name:9s} " + "  ".join(f"{v:7.3f}" for v in sums)
+                             + f"  {rows[:, 6].max():7.4f}")
     deepest = max((max(s.max_object_depth_m, s.max_table_depth_m) for s in result.samples),
                   default=0.0)
     lines.append(f"deepest hand penetration {1000 * deepest:.2f} mm; {result.plant_steps} plant "
