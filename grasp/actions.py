@@ -3,7 +3,7 @@
 Why the controllers are split this way. Drake's explicit `PidController` was unstable on the
 distal phalanges (inertia about 2e-6 kg·m²) at 1–2 ms steps, while the plant's own joint PD,
 solved implicitly inside SAP, is stable at any gain. So every basis action is a controller
-system that acts at the control rate (10 ms by default): from the measured hand and object
+system that acts at the control rate (20 ms by default): from the measured hand and object
 state and the current command it computes the next command, a desired joint position and
 velocity for each of the hand's 24 actuators. The `HandCommander` feeds the selected action's
 command to the plant's implicit PD (the P and D terms, every plant step, in C++), and adds the
@@ -56,9 +56,8 @@ def action_index(name: str) -> int:
 
 
 def _step_toward(current, goal, max_step):
-    """Moves `current` toward `goal` by at most `max_step` per element; returns (new, rate)."""
-    delta = np.clip(goal - current, -max_step, max_step)
-    return current + delta, delta
+    """Moves `current` toward `goal` by at most `max_step` per element."""
+    return current + np.clip(goal - current, -max_step, max_step)
 
 
 class BasisAction(LeafSystem):
@@ -85,7 +84,7 @@ class BasisAction(LeafSystem):
 
     def _calc(self, context, output):
         command = self._command_port.Eval(context)
-        q_d, _ = command[:N_ACTUATORS].copy(), command[N_ACTUATORS:]
+        q_d = command[:N_ACTUATORS].copy()
         hand_state = self._hand_port.Eval(context)
         q_next = self._law(q_d, hand_state, lambda: self._object_port.Eval(context), self._dt)
         q_next = np.clip(q_next, self._q_lower, self._q_upper)
@@ -105,8 +104,8 @@ def hold_law(q_d, hand_state, object_state, dt):
 def posture_law(posture_indices, posture_goals, speed_rad_per_s):
     def law(q_d, hand_state, object_state, dt):
         q = q_d.copy()
-        q[posture_indices], _ = _step_toward(q[posture_indices], posture_goals,
-                                             speed_rad_per_s * dt)
+        q[posture_indices] = _step_toward(q[posture_indices], posture_goals,
+                                          speed_rad_per_s * dt)
         return q
     return law
 
