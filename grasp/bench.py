@@ -25,7 +25,7 @@ from grasp.config import load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.objects import resolve_object
 from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts
-from grasp.recording import write_atomically
+from grasp.atomic import write_atomically
 from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence
 
 PAPER_FRAMES_PER_S = 250.0  # the paper's simulator, on average

@@ -15,7 +15,8 @@ import numpy as np
 from grasp.config import load_config
 from grasp.diagram import make_grasp_diagram
 from grasp.objects import SHIPPED_OBJECTS, resolve_object
-from grasp.recording import Recorder, look_at_grasp, make_meshcat, write_atomically
+from grasp.atomic import write_atomically
+from grasp.recording import Recorder, look_at_grasp, make_meshcat
 from grasp.simulate import SCRIPTED_GRASP, describe, parse_action_sequence, run_sequence
 
 

@@ -4,12 +4,10 @@ A recording replays transforms only (contact forces do not replay), so it costs 
 while the simulation runs. The HTML file inlines meshcat's JavaScript and needs no network.
 """
 
-import os
-import tempfile
-from pathlib import Path
-
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
+
+from grasp.atomic import write_atomically
 
 
 def make_meshcat() -> Meshcat:
@@ -29,24 +27,6 @@ def look_at_grasp(meshcat: Meshcat, target_W=(0.0, 0.0, 0.10), distance_m=0.42):
     meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
     meshcat.SetProperty("/Grid", "visible", False)
     meshcat.SetProperty("/Axes", "visible", False)
-
-
-def write_atomically(path, text: str) -> None:
-    """Writes text to `path` through a temporary file and a rename: never half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes it private; outputs are not
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
 
 
 class Recorder:

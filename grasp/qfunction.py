@@ -1,0 +1,200 @@
+"""The Q-function: a nearest-neighbour approximator of Q(s, a), grown incrementally.
+
+States are compared after dividing each dimension by its scale (metres, m/s, radians: set in
+config), so that one unit of scaled distance means the same thing in every dimension. A state
+farther than the novelty threshold h from its nearest stored state is added; otherwise that
+neighbour stands for it (it is aliased) and its values are the ones read and updated.
+
+Look-ups are exact: a k-d tree indexes the states stored at its last rebuild, and the few
+states added since are searched by brute force; the tree is rebuilt every `rebuild_every`
+additions. Saved as explicit arrays plus JSON metadata in one `.npz` file, written atomically.
+"""
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from grasp.atomic import atomic_output
+
+FORMAT_VERSION = 1
+
+
+class PolicyFileError(ValueError):
+    """A saved Q-function that cannot be loaded: missing, truncated, or of another kind."""
+
+
+class QFunction:
+    def __init__(self, state_names, action_names, scales, novelty_threshold, *,
+                 initial_value=0.0, rebuild_every=128, metadata=None):
+        self.state_names = tuple(state_names)
+        self.action_names = tuple(action_names)
+        self.scales = np.asarray(scales, dtype=float)
+        if self.scales.shape != (len(self.state_names),) or np.any(self.scales <= 0):
+            raise ValueError(f"scales must be {len(self.state_names)} positive numbers")
+        if not novelty_threshold > 0:
+            raise ValueError(f"novelty threshold must be positive, got {novelty_threshold}")
+        self.novelty_threshold = float(novelty_threshold)
+        self.initial_value = float(initial_value)
+        self.rebuild_every = int(rebuild_every)
+        self.metadata = dict(metadata or {})
+        n, a = len(self.state_names), len(self.action_names)
+        self._scaled = np.zeros((0, n))
+        self._states = np.zeros((0, n))
+        self._values = np.zeros((0, a))
+        self._visits = np.zeros((0, a), dtype=np.int64)
+        self._size = 0
+        self._tree = None
+        self._tree_size = 0
+
+    # --- size and arrays -------------------------------------------------------------
+    def __len__(self):
+        return self._size
+
+    @property
+    def states(self):
+        return self._states[:self._size]
+
+    @property
+    def values(self):
+        return self._values[:self._size]
+
+    @property
+    def visits(self):
+        return self._visits[:self._size]
+
+    def _grow(self):
+        capacity = max(64, 2 * len(self._states))
+        for name in ("_scaled", "_states", "_values", "_visits"):
+            old = getattr(self, name)
+            new = np.zeros((capacity, old.shape[1]), dtype=old.dtype)
+            new[:len(old)] = old
+            setattr(self, name, new)
+
+    # --- look-ups ---------------------------------------------------------------------
+    def scale(self, state):
+        state = np.asarray(state, dtype=float)
+        if state.shape != self.scales.shape:
+            raise ValueError(f"state must have {len(self.scales)} values, got {state.shape}")
+        if not np.all(np.isfinite(state)):
+            raise ValueError("state contains NaN or infinite values")
+        return state / self.scales
+
+    def nearest(self, state):
+        """(index, scaled distance) of the nearest stored state; (-1, inf) when empty."""
+        return self._nearest_scaled(self.scale(state))
+
+    def _nearest_scaled(self, x):
+        best, best_distance = -1, np.inf
+        if self._tree is not None:
+            distance, index = self._tree.query(x)
+            best, best_distance = int(index), float(distance)
+        if self._tree_size < self._size:
+            tail = self._scaled[self._tree_size:self._size]
+            distances = np.linalg.norm(tail - x, axis=1)
+            k = int(np.argmin(distances))
+            if distances[k] < best_distance:
+                best, best_distance = self._tree_size + k, float(distances[k])
+        return best, best_distance
+
+    def add(self, state, values=None):
+        """Stores a state (with the initial values, or the given ones); returns its index."""
+        x = self.scale(state)
+        if self._size == len(self._states):
+            self._grow()
+        i = self._size
+        self._scaled[i] = x
+        self._states[i] = state
+        self._values[i] = self.initial_value if values is None else values
+        self._visits[i] = 0
+        self._size += 1
+        if self._size - self._tree_size >= self.rebuild_every:
+            self._rebuild()
+        return i
+
+    def _rebuild(self):
+        self._tree = cKDTree(self._scaled[:self._size])
+        self._tree_size = self._size
+
+    def index_for(self, state, *, grow=True):
+        """The stored state that stands for `state`: its nearest neighbour within h, or a new
+        entry when there is none (and `grow`). Returns (index, added)."""
+        index, distance = self.nearest(state)
+        if index >= 0 and (distance <= self.novelty_threshold or not grow):
+            return index, False
+        if not grow:
+            return -1, False
+        # A new state starts from its nearest neighbour's values, when it has one: the
+        # function stays as it was where nothing has been learned yet.
+        values = self._values[index] if index >= 0 else None
+        return self.add(state, values), True
+
+    def q(self, state):
+        """Q(s, ·) from the nearest stored state (the initial values when empty)."""
+        index, _ = self.nearest(state)
+        if index < 0:
+            return np.full(len(self.action_names), self.initial_value)
+        return self._values[index].copy()
+
+    def greedy(self, state) -> int:
+        """The action of highest value at the nearest stored state (the first of equals)."""
+        return int(np.argmax(self.q(state)))
+
+    def update(self, index, action, target, learning_rate):
+        """Q[index, action] += α (target − Q[index, action]); returns the change."""
+        change = learning_rate * (target - self._values[index, action])
+        self._values[index, action] += change
+        self._visits[index, action] += 1
+        return change
+
+    # --- saving and loading ----------------------------------------------------------
+    def save(self, path):
+        """Writes arrays and metadata to one .npz file, through a temporary file and a rename."""
+        metadata = {
+            "format_version": FORMAT_VERSION, "state_names": list(self.state_names),
+            "action_names": list(self.action_names), "scales": self.scales.tolist(),
+            "novelty_threshold": self.novelty_threshold, "initial_value": self.initial_value,
+            "rebuild_every": self.rebuild_every, "size": self._size, "config": self.metadata,
+        }
+        with atomic_output(path) as f:
+            np.savez(f, states=self.states, values=self.values, visits=self.visits,
+                     metadata=np.array(json.dumps(metadata)))
+
+    @classmethod
+    def load(cls, path, *, expect_state_names=None, expect_action_names=None):
+        path = Path(path)
+        if not path.is_file():
+            raise PolicyFileError(f"{path}: no such policy file")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in ("states", "values", "visits", "metadata")}
+            metadata = json.loads(str(arrays["metadata"]))
+        except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
+            raise PolicyFileError(f"{path}: not a readable policy file "
+                                  f"({type(e).__name__}: {e})") from None
+        version = metadata.get("format_version")
+        if version != FORMAT_VERSION:
+            raise PolicyFileError(f"{path}: policy format version {version}, expected "
+                                  f"{FORMAT_VERSION}")
+        for expected, key in ((expect_state_names, "state_names"),
+                              (expect_action_names, "action_names")):
+            if expected is not None and tuple(metadata[key]) != tuple(expected):
+                raise PolicyFileError(f"{path}: its {key} ({len(metadata[key])}) differ from "
+                                      f"this build's ({len(expected)})")
+        q = cls(metadata["state_names"], metadata["action_names"], metadata["scales"],
+                metadata["novelty_threshold"], initial_value=metadata["initial_value"],
+                rebuild_every=metadata["rebuild_every"], metadata=metadata["config"])
+        states, values, visits = arrays["states"], arrays["values"], arrays["visits"]
+        n, a = len(q.state_names), len(q.action_names)
+        if (states.shape != (metadata["size"], n) or values.shape != (metadata["size"], a)
+                or visits.shape != values.shape):
+            raise PolicyFileError(f"{path}: arrays of shape {states.shape}, {values.shape} do "
+                                  f"not match {metadata['size']} states x {n} variables x {a} "
+                                  "actions")
+        for state, row, count in zip(states, values, visits):
+            i = q.add(state, row)
+            q._visits[i] = count
+        q._rebuild()
+        return q

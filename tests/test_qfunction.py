@@ -1,0 +1,115 @@
+"""The nearest-neighbour Q-function: exact look-ups, novelty, updates, save and load."""
+
+import numpy as np
+import pytest
+
+from grasp.actions import ACTION_NAMES
+from grasp.qfunction import PolicyFileError, QFunction
+from grasp.state import STATE_NAMES
+
+SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20)
+
+
+def make_q(h=1.0, **kwargs):
+    return QFunction(STATE_NAMES, ACTION_NAMES, SCALES, h, **kwargs)
+
+
+def trajectory_states(rng, n):
+    """States along smooth random walks: like those an episode visits."""
+    steps = rng.normal(size=(n, len(STATE_NAMES))) * SCALES * 0.8
+    walks = np.cumsum(steps.reshape(10, n // 10, -1), axis=1).reshape(n, -1)
+    return walks
+
+
+def test_nearest_is_exact_while_the_set_grows():
+    rng = np.random.default_rng(0)
+    q = make_q(h=1e-9, rebuild_every=50)  # every state is new
+    states = trajectory_states(rng, 600)
+    for s in states:
+        q.add(s)
+    scaled = states / SCALES
+    for query in trajectory_states(rng, 100) + rng.normal(size=(100, 29)) * SCALES:
+        index, distance = q.nearest(query)
+        brute = np.linalg.norm(scaled - query / SCALES, axis=1)
+        assert index == int(np.argmin(brute))
+        assert distance == pytest.approx(brute.min())
+
+
+def test_novel_states_are_added_and_near_ones_are_aliased():
+    q = make_q(h=1.0)
+    s0 = np.zeros(29)
+    assert q.index_for(s0) == (0, True)
+    near = s0.copy()
+    near[0] = 0.005  # half a scale unit away
+    assert q.index_for(near) == (0, False)
+    far = s0.copy()
+    far[0] = 0.02  # two units away
+    assert q.index_for(far) == (1, True)
+    assert len(q) == 2
+    assert q.index_for(far * 10, grow=False) == (1, False)
+
+
+def test_updates_move_the_value_toward_the_target_and_pick_the_greedy_action():
+    q = make_q()
+    i, _ = q.index_for(np.zeros(29))
+    close = ACTION_NAMES.index("close")
+    change = q.update(i, close, target=10.0, learning_rate=0.5)
+    assert change == 5.0 and q.values[i, close] == 5.0 and q.visits[i, close] == 1
+    assert q.greedy(np.zeros(29)) == close
+    # A new state nearby starts from its neighbour's values.
+    j, added = q.index_for(np.full(29, 0.5))
+    assert added and q.values[j, close] == 5.0
+
+
+def test_save_and_load_round_trip(tmp_path):
+    rng = np.random.default_rng(1)
+    q = make_q(h=0.5, metadata={"seed": 3})
+    for s in trajectory_states(rng, 300):
+        i, _ = q.index_for(s)
+        q.update(i, rng.integers(len(ACTION_NAMES)), rng.normal(), 0.3)
+    path = tmp_path / "policy.npz"
+    q.save(path)
+    assert not list(tmp_path.glob(".*.tmp"))
+    loaded = QFunction.load(path, expect_state_names=STATE_NAMES,
+                            expect_action_names=ACTION_NAMES)
+    np.testing.assert_array_equal(loaded.states, q.states)
+    np.testing.assert_array_equal(loaded.values, q.values)
+    np.testing.assert_array_equal(loaded.visits, q.visits)
+    assert loaded.metadata == {"seed": 3} and loaded.novelty_threshold == 0.5
+    for s in trajectory_states(rng, 100):
+        assert loaded.greedy(s) == q.greedy(s)
+
+
+def test_bad_policy_files_say_what_is_wrong(tmp_path):
+    q = make_q()
+    q.index_for(np.zeros(29))
+    good = tmp_path / "policy.npz"
+    q.save(good)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[:200])
+    with pytest.raises(PolicyFileError, match="not a readable policy file"):
+        QFunction.load(truncated)
+    with pytest.raises(PolicyFileError, match="no such policy file"):
+        QFunction.load(tmp_path / "missing.npz")
+    with pytest.raises(PolicyFileError, match="action_names"):
+        QFunction.load(good, expect_action_names=ACTION_NAMES[:-1])
+    with pytest.raises(PolicyFileError, match="state_names"):
+        QFunction.load(good, expect_state_names=STATE_NAMES[:-1])
+    import json
+    with np.load(good) as data:
+        arrays = dict(data)
+    metadata = json.loads(str(arrays["metadata"]))
+    metadata["format_version"] = 99
+    arrays["metadata"] = np.array(json.dumps(metadata))
+    other = tmp_path / "other_version.npz"
+    np.savez(other, **arrays)
+    with pytest.raises(PolicyFileError, match="format version 99, expected 1"):
+        QFunction.load(other)
+
+
+def test_bad_states_are_refused():
+    q = make_q()
+    with pytest.raises(ValueError, match="29 values"):
+        q.nearest(np.zeros(28))
+    with pytest.raises(ValueError, match="NaN"):
+        q.index_for(np.full(29, np.nan))
