@@ -176,10 +176,6 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
         posture = c.postures.get(name)
         if posture is None:
             raise ConfigError(f"controller.postures has no posture {name!r}")
-        for joint in posture:
-            if joint not in joint_index or joint in hand.PALM_JOINTS:
-                raise ConfigError(f"controller.postures.{name}: unknown finger joint {joint!r}; "
-                                  f"expected one of {', '.join(hand.DIGIT_JOINTS)}")
         indices = np.array([joint_index[j] for j in posture], dtype=int)
         goals = np.array([posture[j] for j in posture])
         laws[name] = posture_law(indices, goals, c.finger_speed_rad_per_s)

@@ -13,6 +13,8 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from grasp import hand
+
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
 
@@ -145,6 +147,14 @@ def validate(config: GraspConfig) -> GraspConfig:
     if len(s.palm_start_xyz_m) != 3:
         raise ConfigError(
             f"scene.palm_start_xyz_m must have 3 values, got {len(s.palm_start_xyz_m)}")
+    for posture_name, posture in c.postures.items():
+        for joint, angle in posture.items():
+            if joint not in hand.DIGIT_JOINTS:
+                raise ConfigError(f"controller.postures.{posture_name}: unknown finger joint "
+                                  f"{joint!r}; expected one of {', '.join(hand.DIGIT_JOINTS)}")
+            if not math.isfinite(angle):
+                raise ConfigError(f"controller.postures.{posture_name}.{joint} must be a "
+                                  f"finite angle, got {angle}")
     if s.start_posture not in c.postures:
         raise ConfigError(f"scene.start_posture {s.start_posture!r} is not one of the postures "
                           f"{sorted(c.postures)}")

@@ -57,11 +57,6 @@ class GraspDiagram:
         log = self.reward_logger.FindLog(context)
         return log.sample_times().copy(), log.data().T.copy()
 
-    def object_mass_kg(self, context: Context = None) -> float:
-        if context is None:
-            return self.object_body.default_mass()
-        return self.object_body.get_mass(self.plant_context(context))
-
 
 def _posture_positions(config: GraspConfig, name: str) -> dict:
     posture = dict(config.controller.postures["open"])

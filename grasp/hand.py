@@ -18,7 +18,6 @@ DIGIT_JOINTS = tuple(f"{d}_{s}" for d in DIGITS for s in DIGIT_JOINT_SUFFIXES)
 HAND_JOINTS = PALM_JOINTS + DIGIT_JOINTS
 FINGER_SEGMENTS = tuple(f"{d}_{k}" for d in DIGITS for k in (1, 2, 3))
 HAND_BODIES = ("palm",) + FINGER_SEGMENTS
-TIP_SEGMENTS = tuple(f"{d}_3" for d in DIGITS)
 
 PALM_HALF_THICKNESS_M = 0.0125
 # The grasp centre in P, 3 cm out of the face and 1.5 cm toward the finger roots: there the

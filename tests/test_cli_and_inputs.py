@@ -103,6 +103,9 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("scene: [1, 2\n", "config.yaml"),
     ("scene: {start_posture: fist}\n", "scene.start_posture 'fist'"),
     ("controller: {postures: {close: {thumb_wiggle: 1.0}}}\n", "unknown finger joint"),
+    ("controller: {postures: {open: {palm_x: 1.0}}}\n", "controller.postures.open: unknown"),
+    ("decision_period_s: 0.001\n", "decision_period_s must be at least"),
+    ("reward: {wq: -1}\n", "reward.wq must be a number >= 0"),
 ])
 def test_bad_config_values_name_the_field(tmp_path, capsys, yaml_text, message):
     path = tmp_path / "config.yaml"
