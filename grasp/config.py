@@ -83,7 +83,7 @@ class SceneConfig:
 
 @dataclass
 class RewardConfig:
-    """R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re at every decision step (the paper's weights)."""
+    """R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re every decision step; the paper's weights."""
 
     wp: float = 0.1  # per metre of approach toward the grasp centre
     wc: float = 0.5  # per finger segment gained in contact

@@ -37,8 +37,8 @@ def make_effort_integrator(n_actuators: int, time_step_s: float) -> Diagram:
     """A discrete system whose output is ∫ Σ|τ_i| dt, updated at every plant step in C++.
 
     Built from primitives because |τ| = 2·max(τ, 0) − τ: a saturation, a multiplexer and a
-    discrete linear system e[n+1] = e[n] + dt·(2·1ᵀ max(τ, 0) − 1ᵀ τ). (A symbolic system does
-    the same but evaluates its expression tree at every step, at about three times the cost.)
+    discrete linear system e[n+1] = e[n] + dt·(2·1ᵀ max(τ, 0) − 1ᵀ τ). (A symbolic system
+    does the same, but evaluates its expression tree at every step and measured slower.)
     """
     builder = DiagramBuilder()
     positive = builder.AddSystem(Saturation(np.zeros(n_actuators),

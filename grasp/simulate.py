@@ -11,8 +11,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from grasp import actions, contacts
-from grasp.reward import TERM_NAMES
 from grasp.diagram import GraspDiagram
+from grasp.reward import TERM_NAMES
 from grasp.state import grasp_state
 
 # The scripted grasp: it knows where the object is (approach), closes, lifts and holds.
@@ -90,10 +90,10 @@ class GraspProbe:
         self.hand_bodies = contacts.hand_body_map(plant, grasp.hand_instance)
         self.inspector = grasp.scene_graph.model_inspector()
         self.object_name = grasp.object_body.name()
-        ports = grasp.diagram
-        self._hand_port = ports.GetOutputPort("hand_state")
-        self._object_port = ports.GetOutputPort("object_state")
-        self._contact_port = ports.GetOutputPort("contact_results")
+        diagram = grasp.diagram
+        self._hand_port = diagram.GetOutputPort("hand_state")
+        self._object_port = diagram.GetOutputPort("object_state")
+        self._contact_port = diagram.GetOutputPort("contact_results")
         self._p_com = grasp.object_body.default_com()
         self._object_geometries = plant.GetCollisionGeometriesForBody(grasp.object_body)
         self._table_geometries = plant.GetCollisionGeometriesForBody(
@@ -118,8 +118,8 @@ class GraspProbe:
         on_object = [c for c in touching if c.other == self.object_name]
         on_table = [c for c in touching if c.other == "table"]
         return Sample(
-            time_s=context.get_time(), step=step, action=action, object_clearance_m=self.object_clearance(context),
-            p_PO_m=state[:3].copy(),
+            time_s=context.get_time(), step=step, action=action,
+            object_clearance_m=self.object_clearance(context), p_PO_m=state[:3].copy(),
             object_digits=contacts.digits_touching(touching, self.object_name),
             object_segments={c.segment for c in on_object},
             max_object_depth_m=max([c.depth_m for c in on_object], default=0.0),
@@ -162,8 +162,9 @@ def describe(result: SequenceResult) -> str:
             continue
         s = samples[-1]
         segments = ", ".join(sorted(s.object_segments)) or "nothing"
+        height_cm = round(100 * s.object_clearance_m, 1) + 0.0  # no "-0.0"
         lines.append(f"{index + 1}. {name:9s} until t = {s.time_s:5.2f} s: object "
-                     f"{round(100 * s.object_clearance_m, 1) + 0.0:5.1f} cm above the table; touching it: {segments}")
+                     f"{height_cm:5.1f} cm above the table; touching it: {segments}")
     if result.reward_rows is not None and len(result.reward_rows):
         t_end = 0.0
         lines.append("reward per step (sum over its decisions): "
