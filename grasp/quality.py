@@ -111,8 +111,11 @@ def _full_hull_epsilon(points) -> float:
         hull = ConvexHull(points)
     except QhullError:
         # Nearly degenerate input can defeat Qhull's exact merging; joggling the input by
-        # about 1e-11 of its size always gives a hull, with epsilon within that of exact.
-        hull = ConvexHull(points, qhull_options="QJ")
+        # about 1e-11 of its size gives a hull, with epsilon within that of exact.
+        try:
+            hull = ConvexHull(points, qhull_options="QJ")
+        except QhullError:
+            return 0.0  # degenerate beyond repair: no interior to measure
     return float(max((-hull.equations[:, -1]).min(), 0.0))
 
 

@@ -86,3 +86,23 @@ def test_default_length_is_the_largest_point_distance():
     assert length == pytest.approx(0.05)
     _, length = primitive_wrenches(points, -points, [0, 0, 0], 0.5, length=0.2)
     assert length == 0.2
+
+
+def test_near_degenerate_contact_sets_never_raise():
+    """Coplanar, duplicated, opposite-face and rounded contact sets: a value, never an error."""
+    rng = np.random.default_rng(5)
+    for k in range(200):
+        n = int(rng.integers(1, 14))
+        points = rng.normal(size=(n, 3)) * 0.03
+        normals = rng.normal(size=(n, 3))
+        if k % 4 == 1:
+            points[:, 2] = 0.0
+            normals[:] = [0, 0, 1]
+        elif k % 4 == 2:
+            points[n // 2:], normals[n // 2:] = points[0], normals[0]
+        elif k % 4 == 3:
+            points, normals = np.round(points, 3), np.round(normals, 1)
+        mu = float(rng.choice([0.0, 0.3, 0.8]))
+        epsilon = ferrari_canny(points, normals, [0, 0, 0], mu)
+        reference = hull_epsilon(primitive_wrenches(points, normals, [0, 0, 0], mu)[0])
+        assert epsilon >= 0 and epsilon == pytest.approx(reference, abs=1e-8)
