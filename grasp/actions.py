@@ -203,7 +203,7 @@ class HandCommander(LeafSystem):
     PD), `feedforward` (actuation, N or N·m), `active_action`.
     """
 
-    def __init__(self, period_s, q_start, palm_ki_gain, effort_limits):
+    def __init__(self, period_s, q_start, palm_ki_gain, effort_limits, offset_s=0.0):
         super().__init__()
         self.set_name("hand_commander")
         self._dt = period_s
@@ -222,7 +222,7 @@ class HandCommander(LeafSystem):
         self.DeclareStateOutputPort("desired_state", self._command_index)
         self.DeclareStateOutputPort("feedforward", self._feedforward_index)
         self.DeclareStateOutputPort("active_action", self._active_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset_s, self._update)
 
     def selected_action(self, context) -> int:
         value = float(self._action_port.Eval(context)[0])

@@ -120,8 +120,12 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
 
 
 def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
-                       meshcat: Meshcat = None) -> GraspDiagram:
-    """Builds the diagram; `meshcat` is optional, so that the same builder runs headless."""
+                       meshcat: Meshcat = None, learner=None) -> GraspDiagram:
+    """Builds the diagram; `meshcat` is optional, so that the same builder runs headless.
+
+    Without a `learner` the `action` input is exported; with one (a system with inputs
+    `state` and `reward` and output `action`) it drives the hand and `action` is an output.
+    """
     if object_source is None:
         object_source = resolve_object(config.scene.object)
     builder = DiagramBuilder()
@@ -134,8 +138,11 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com())
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
+    # The commander ticks one plant step after each decision instant, so that an action chosen
+    # at a decision (a discrete update at that instant) drives the hand from then on.
     commander = builder.AddSystem(actions.HandCommander(c.control_period_s, scene.q_start,
-                                                        palm_ki, effort))
+                                                        palm_ki, effort,
+                                                        offset_s=config.plant.time_step))
     hand_state = plant.get_state_output_port(hand_instance)
     object_state = plant.get_state_output_port(object_instance)
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
@@ -179,7 +186,14 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                     reward.GetInputPort("segments_in_contact"))
     builder.Connect(effort.get_output_port(), reward.GetInputPort("effort"))
 
-    builder.ExportInput(commander.GetInputPort("action"), "action")
+    if learner is None:
+        builder.ExportInput(commander.GetInputPort("action"), "action")
+    else:
+        builder.AddSystem(learner)
+        builder.Connect(observer.GetOutputPort("state"), learner.GetInputPort("state"))
+        builder.Connect(reward.GetOutputPort("reward"), learner.GetInputPort("reward"))
+        builder.Connect(learner.GetOutputPort("action"), commander.GetInputPort("action"))
+        builder.ExportOutput(learner.GetOutputPort("action"), "action")
     builder.ExportOutput(observer.GetOutputPort("state"), "state")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(torques, "joint_torques")

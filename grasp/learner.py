@@ -1,0 +1,84 @@
+"""The learner as a system in the diagram: one basis action per decision period.
+
+Inputs `state` (29-D) and `reward` (the step just ended); output `action`, held between
+decisions. Every decision it finds the stored state that stands for the current one (adding it
+when novel, in training), chooses an action (ε-greedy in training, greedy when frozen) and, in
+training, applies the SARSA update Q(s,a) += α (r + γ Q(s',a') − Q(s,a)) to the previous
+decision's state and action. Nothing runs at plant steps.
+
+The Q-function is kept in the system, not in the context: it is what training accumulates
+across episodes (and across restored contexts, in value iteration), and a growing container in
+the context would be copied at every update. Random draws come from Drake's RandomGenerator.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from grasp.qfunction import QFunction
+from grasp.state import STATE_SIZE
+
+
+@dataclass
+class LearningSettings:
+    training: bool = True
+    exploration: float = 0.1  # ε of ε-greedy, in [0, 1]
+    learning_rate: float = 0.2  # α
+    discount: float = 0.9  # γ
+    seed: int = 0
+
+    def __post_init__(self):
+        for name, low, high in (("exploration", 0, 1), ("learning_rate", 0, 1),
+                                ("discount", 0, 1)):
+            value = getattr(self, name)
+            if not (low <= value <= high):
+                raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
+
+
+class LearnerSystem(LeafSystem):
+    def __init__(self, qfunction: QFunction, decision_period_s, settings: LearningSettings):
+        super().__init__()
+        self.set_name("learner")
+        self.q = qfunction
+        self.settings = settings
+        self._random = RandomGenerator(settings.seed)
+        self._state_port = self.DeclareVectorInputPort(name="state", size=STATE_SIZE)
+        self._reward_port = self.DeclareVectorInputPort(name="reward", size=1)
+        self._action = self.DeclareDiscreteState(BasicVector([0.0]))
+        # The stored-state index the action was chosen at (-1: no decision yet).
+        self._index = self.DeclareDiscreteState(BasicVector([-1.0]))
+        self.DeclareStateOutputPort("action", self._action)
+        self.DeclarePeriodicDiscreteUpdateEvent(decision_period_s, 0.0, self._decide)
+        self.updates = 0
+
+    def reseed(self, seed):
+        self._random = RandomGenerator(seed)
+
+    def _uniform(self):
+        return self._random() / 2.0**32  # mt19937 draws 32-bit integers
+
+    def choose(self, values) -> int:
+        if self.settings.training and self._uniform() < self.settings.exploration:
+            return int(self._random() % len(values))
+        return int(np.argmax(values))
+
+    def _decide(self, context, discrete_state):
+        state = self._state_port.Eval(context)
+        previous_action = context.get_discrete_state(self._action).get_value()[0]
+        previous_index = context.get_discrete_state(self._index).get_value()[0]
+        if self.settings.training:
+            index, _ = self.q.index_for(state)
+        else:
+            index, _ = self.q.nearest(state)
+        values = self.q.values[index] if index >= 0 else self.q.q(state)
+        action = self.choose(values)
+        if self.settings.training and previous_index >= 0:
+            reward = self._reward_port.Eval(context)[0]
+            target = reward + self.settings.discount * values[action]
+            self.q.update(int(previous_index), int(previous_action), target,
+                          self.settings.learning_rate)
+            self.updates += 1
+        discrete_state.set_value(self._action, [float(action)])
+        discrete_state.set_value(self._index, [float(index)])
