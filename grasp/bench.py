@@ -195,7 +195,7 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             f"{q['plain_hull_ms']:.1f} ms, x{q['speedup']:.1f}; largest difference "
             f"{q['max_abs_difference']:.1e}; the paper's 21.4 ms)")
     first = report["objects"][objects[0]]
-    # Top-level keys for the first object (the box by default), as later issues extend them.
+    # Top-level keys: the first object's figures (the box by default), beside the others.
     report["sim_steps_per_s"] = first["sim_steps_per_s"]["median"]
     report["real_time_factor"] = first["real_time_factor"]["median"]
     report["sim_steps_per_s_min"] = first["sim_steps_per_s"]["min"]
