@@ -15,12 +15,12 @@ commander's outputs are its discrete state.
 import math
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from grasp import hand
 from grasp.config import ConfigError
+from grasp.state import object_motion
 
 N_ACTUATORS = len(hand.HAND_JOINTS)
 PALM = slice(0, 3)
@@ -143,10 +143,9 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
 
     def law(q_d, hand_state, object_state, dt):
         x = object_state()
-        quaternion = x[:4] / np.linalg.norm(x[:4])
-        R_WO = RotationMatrix(Quaternion(quaternion)).matrix()
-        corners_W = corners_B @ R_WO.T + x[4:7]
-        centre_xy = (R_WO @ p_BoBcm_B + x[4:7])[:2]
+        R_WO, p_WOcm, _ = object_motion(x, p_BoBcm_B)
+        corners_W = corners_B @ R_WO.matrix().T + x[4:7]
+        centre_xy = p_WOcm[:2]
         top_z = corners_W[:, 2].max()
         X_WP = hand.palm_pose(q_d[:4])
         p_WG = X_WP.multiply(p_PG)

@@ -15,13 +15,12 @@ the reward and the learner read them at the decision rate.
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
-from pydrake.math import RotationMatrix
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from grasp import contacts, hand
 from grasp.quality import ferrari_canny
+from grasp.state import object_motion
 
 
 @dataclass
@@ -65,9 +64,7 @@ class GraspQualitySystem(LeafSystem):
         on_object = [c for c in contacts.hand_contacts(self._plant, self._inspector, results,
                                                        self._hand_bodies)
                      if c.other == self._object_name]
-        x = self._object_port.Eval(context)
-        R_WO = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4])))
-        p_WOcm = x[4:7] + R_WO.multiply(self._p_BoBcm_B)
+        _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
         epsilon = 0.0
         if on_object:
             epsilon = ferrari_canny(

@@ -20,15 +20,13 @@ simulator there (`AdvanceTo(k * decision_period_s)`) reads the same.
 """
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
-from pydrake.math import RotationMatrix
 from pydrake.systems.framework import (BasicVector, Diagram, DiagramBuilder, LeafSystem,
                                        ValueProducer)
 from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation
 
 from grasp import hand
-from grasp.state import STATE_SIZE
+from grasp.state import STATE_SIZE, object_motion
 
 TERM_NAMES = ("Rp", "Rc", "Rq", "Rv", "Re")
 
@@ -99,9 +97,7 @@ class RewardSystem(LeafSystem):
         previous = context.get_discrete_state(self._previous).get_value()
         distance, count, effort = self._measure(context)
         state = self._state_port.Eval(context)
-        x = self._object_port.Eval(context)
-        R_WO = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4])))
-        v_WOcm = x[10:13] + np.cross(x[7:10], R_WO.multiply(self._p_BoBcm_B))
+        _, _, v_WOcm = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
         epsilon = self._epsilon_port.Eval(context)[0]
         leaving_palm = state[5] > self._config.transient_speed_m_per_s  # v_PO_z
         rq = epsilon if epsilon > 0 and not leaving_palm else 0.0

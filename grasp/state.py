@@ -27,22 +27,23 @@ _ABDUCTION = np.array([_JOINT_INDEX[f"{d}_abd"] for d in hand.DIGITS])
 N = len(hand.HAND_JOINTS)
 
 
-def grasp_state(hand_state, object_state, p_BoBcm_B) -> np.ndarray:
-    """The 29-D state from the hand's (q, v) and the object's (q, v) as the plant orders them.
+def object_motion(object_state, p_BoBcm_B):
+    """(R_WO, p_WOcm, v_WOcm): the object's orientation, and its centre of mass's position and
+    velocity in the world, from its (q, v) as the plant orders them:
+    [qw qx qy qz, x y z, wx wy wz, vx vy vz] of the body frame B in W."""
+    x = np.asarray(object_state, dtype=float)
+    R_WO = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4])))
+    p_BoBcm_W = R_WO.multiply(p_BoBcm_B)
+    return R_WO, x[4:7] + p_BoBcm_W, x[10:13] + np.cross(x[7:10], p_BoBcm_W)
 
-    object_state: [qw qx qy qz, x y z, wx wy wz, vx vy vz] of the object's body frame B in W.
-    """
+
+def grasp_state(hand_state, object_state, p_BoBcm_B) -> np.ndarray:
+    """The 29-D state from the hand's (q, v) and the object's (q, v) as the plant orders them."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
     R_PW = R_WP.inverse()
-    quaternion = np.asarray(object_state[:4]) / np.linalg.norm(object_state[:4])
-    R_WO = RotationMatrix(Quaternion(quaternion))
-    p_WBo = np.asarray(object_state[4:7])
-    w_WO, v_WBo = np.asarray(object_state[7:10]), np.asarray(object_state[10:13])
-    p_BoBcm_W = R_WO.multiply(p_BoBcm_B)
-    p_WO = p_WBo + p_BoBcm_W
-    v_WO = v_WBo + np.cross(w_WO, p_BoBcm_W)
+    R_WO, p_WO, v_WO = object_motion(object_state, p_BoBcm_B)
     # The palm's own motion: translation rates of the carriage, turn rate of the wrist about z.
     p_WP = X_WP.translation()
     v_WP = v[:3]
