@@ -91,10 +91,19 @@ def the_free_body(plant: MultibodyPlant, instances, source: ObjectSource):
     return bodies[0]
 
 
-def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body, context=None):
+_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+
+
+def _obb_corners_G(obb):
+    """The 8 corners (x 3) of an oriented bounding box, in its geometry's frame G."""
+    X_GO = obb.pose()
+    return (X_GO.rotation().matrix() @ (_SIGNS * obb.half_width()).T).T + X_GO.translation()
+
+
+def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     """Corners (8 x 3, body frame) of a box that bounds the body's collision geometry.
 
-    The approach uses it to find the object's top and horizontal centre from its pose.
+    The approach uses it to find the object's top from its pose.
     """
     inspector = scene_graph.model_inspector()
     points = []
@@ -103,18 +112,12 @@ def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body, 
         if obb is None:
             continue
         X_BG = inspector.GetPoseInFrame(geometry_id)
-        X_GO = obb.pose()
-        half = obb.half_width()
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                for sz in (-1, 1):
-                    points.append((X_BG @ X_GO).multiply(half * np.array([sx, sy, sz])))
+        points.extend(X_BG.multiply(_obb_corners_G(obb).T).T)
     if not points:
         raise ObjectModelError(f"object body {body.name()!r} has no collision geometry")
     points = np.array(points)
     lo, hi = points.min(axis=0), points.max(axis=0)
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                     for z in (lo[2], hi[2])])
+    return 0.5 * (lo + hi) + _SIGNS * 0.5 * (hi - lo)
 
 
 def place_object(plant: MultibodyPlant, body, X_MB: RigidTransform, xy, yaw) -> None:
@@ -150,10 +153,7 @@ def max_surface_distance(plant: MultibodyPlant, scene_graph: SceneGraph, body, p
             half = np.array([shape.width(), shape.depth(), shape.height()]) / 2
             distance = np.linalg.norm(np.abs(p_GQ) + half)
         else:
-            obb = inspector.GetObbInGeometryFrame(geometry_id)
-            X_GO = obb.pose()
-            corners = [X_GO.multiply(obb.half_width() * np.array([sx, sy, sz]))
-                       for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-            distance = max(np.linalg.norm(c - p_GQ) for c in corners)
+            corners = _obb_corners_G(inspector.GetObbInGeometryFrame(geometry_id))
+            distance = np.linalg.norm(corners - p_GQ, axis=1).max()
         farthest = max(farthest, float(distance))
     return farthest
