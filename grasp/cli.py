@@ -17,7 +17,7 @@ USER_ERRORS = (ConfigError, ObjectModelError, SequenceError)
 
 def _simulate(args):
     from grasp.diagram import make_grasp_diagram
-    from grasp.recording import Recorder, look_at_grasp, make_meshcat
+    from grasp.recording import make_meshcat, recorder_for
     from grasp.simulate import describe, run_sequence
 
     steps = parse_action_sequence(args.actions)
@@ -29,10 +29,7 @@ def _simulate(args):
     source = resolve_object(config.scene.object)
     meshcat = make_meshcat() if args.html else None
     grasp = make_grasp_diagram(config, source, meshcat=meshcat)
-    recorder = None
-    if meshcat is not None:
-        look_at_grasp(meshcat)
-        recorder = Recorder(meshcat, grasp.visualizer)
+    recorder = recorder_for(grasp) if meshcat is not None else None
     result = run_sequence(grasp, steps, recorder=recorder)
     print(f"object {source.name}, actions {args.actions}")
     print(describe(result))

@@ -16,7 +16,7 @@ from grasp.config import load_config
 from grasp.diagram import make_grasp_diagram
 from grasp.objects import SHIPPED_OBJECTS, resolve_object
 from grasp.atomic import write_atomically
-from grasp.recording import Recorder, look_at_grasp, make_meshcat
+from grasp.recording import make_meshcat, recorder_for
 from grasp.simulate import SCRIPTED_GRASP, describe, parse_action_sequence, run_sequence
 
 
@@ -48,8 +48,7 @@ def run_demo(out_dir, config_path=None, objects=SHIPPED_OBJECTS, sequence=SCRIPT
         source = resolve_object(name)
         meshcat = make_meshcat()
         grasp = make_grasp_diagram(config, source, meshcat=meshcat)
-        look_at_grasp(meshcat)
-        recorder = Recorder(meshcat, grasp.visualizer)
+        recorder = recorder_for(grasp)
         start = time.perf_counter()
         result = run_sequence(grasp, steps, recorder=recorder)
         recording = f"{name}.html"

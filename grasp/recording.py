@@ -47,3 +47,9 @@ class Recorder:
         write_atomically(html_path, html)
         return len(html.encode("utf-8"))
 
+
+
+def recorder_for(grasp) -> Recorder:
+    """A recorder of a diagram built with a meshcat, its camera set on the grasp."""
+    look_at_grasp(grasp.meshcat)
+    return Recorder(grasp.meshcat, grasp.visualizer)
