@@ -64,21 +64,18 @@ def record_commands(config, source, steps):
     feedforward = grasp.diagram.GetOutputPort("feedforward")
     times, values = [], []
     tick = 0
-    t_step_start, t_step_end = 0.0, 0.0
+    t_step_end = 0.0
     simulator.Initialize()
     for name, duration in steps:
+        port.FixValue(context, [float(actions.action_index(name))])
         t_step_end += duration
         while offset + tick * period < t_step_end - 1e-9:
             t = offset + tick * period
-            # The action of the step the tick falls in; events at t run at the start of the
-            # step after t, so the command is read just past the tick.
-            if t >= t_step_start - 1e-9:
-                port.FixValue(context, [float(actions.action_index(name))])
+            # Events at t run at the start of the step after t: read just past the tick.
             simulator.AdvanceTo(t + 1e-6)
             times.append(t)
             values.append(np.concatenate([desired.Eval(context), feedforward.Eval(context)]))
             tick += 1
-        t_step_start = t_step_end
     return np.array(times), np.array(values).T
 
 
