@@ -1,7 +1,7 @@
 """Reading Drake's contact results: which hand segments touch the object, how hard, how deep.
 
-Point contact is the default; hydroelastic contact surfaces are read too (their centroid and
-net force stand for the patch), so that either plant contact model works.
+The hand's geometry has no hydroelastic properties, so every contact of the hand is a point
+pair, whatever the plant's contact model (hydroelastic_with_fallback falls back to points).
 """
 
 from dataclasses import dataclass
@@ -22,16 +22,12 @@ class HandContact:
     nhat_W: np.ndarray  # unit normal pointing into the other body
     f_W: np.ndarray  # force on the other body
     depth_m: float
-    hand_geometry: object = None  # GeometryId of the hand's geometry
-    other_geometry: object = None
+    hand_geometry: object  # GeometryId of the hand's geometry
+    other_geometry: object
 
 
-def hand_contacts(plant, inspector, contact_results, hand_bodies):
-    """All contacts between the hand's bodies (a {BodyIndex: name} map) and any other body.
-
-    `inspector` is the scene graph's model inspector (it maps hydroelastic geometries to bodies).
-    Hydroelastic patches report no depth (0).
-    """
+def hand_contacts(plant, contact_results, hand_bodies):
+    """All contacts between the hand's bodies (a {BodyIndex: name} map) and any other body."""
     contacts = []
     for i in range(contact_results.num_point_pair_contacts()):
         info = contact_results.point_pair_contact_info(i)
@@ -48,29 +44,7 @@ def hand_contacts(plant, inspector, contact_results, hand_bodies):
                                         np.array(info.contact_point()), np.array(pair.nhat_BA_W),
                                         -np.array(info.contact_force()), pair.depth,
                                         pair.id_B, pair.id_A))
-    for i in range(contact_results.num_hydroelastic_contacts()):
-        info = contact_results.hydroelastic_contact_info(i)
-        surface = info.contact_surface()
-        # Geometry M belongs to body A; F_Ac_W is the force on A; face normals point into M.
-        body_m = _body_of(plant, inspector, surface.id_M())
-        body_n = _body_of(plant, inspector, surface.id_N())
-        force_on_m = np.array(info.F_Ac_W().translational())
-        normals = np.array([surface.area(f) * np.array(surface.face_normal(f))
-                            for f in range(surface.num_faces())])
-        n_into_m = normals.sum(axis=0) / max(np.linalg.norm(normals.sum(axis=0)), 1e-12)
-        if body_m.index() in hand_bodies and body_n.index() not in hand_bodies:
-            contacts.append(HandContact(hand_bodies[body_m.index()], body_n.name(),
-                                        np.array(surface.centroid()), -n_into_m, -force_on_m,
-                                        0.0, surface.id_M(), surface.id_N()))
-        elif body_n.index() in hand_bodies and body_m.index() not in hand_bodies:
-            contacts.append(HandContact(hand_bodies[body_n.index()], body_m.name(),
-                                        np.array(surface.centroid()), n_into_m, force_on_m,
-                                        0.0, surface.id_N(), surface.id_M()))
     return contacts
-
-
-def _body_of(plant, inspector, geometry_id):
-    return plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
 
 
 def hand_body_map(plant, hand_instance):

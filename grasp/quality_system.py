@@ -61,8 +61,7 @@ class GraspQualitySystem(LeafSystem):
 
     def _calc_reading(self, context, abstract_value):
         results = self._contact_port.Eval(context)
-        on_object = [c for c in contacts.hand_contacts(self._plant, self._inspector, results,
-                                                       self._hand_bodies)
+        on_object = [c for c in contacts.hand_contacts(self._plant, results, self._hand_bodies)
                      if c.other == self._object_name]
         _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
         epsilon = 0.0

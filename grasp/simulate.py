@@ -88,7 +88,6 @@ class GraspProbe:
         self.grasp = grasp
         plant = grasp.plant
         self.hand_bodies = contacts.hand_body_map(plant, grasp.hand_instance)
-        self.inspector = grasp.scene_graph.model_inspector()
         self.object_name = grasp.object_body.name()
         diagram = grasp.diagram
         self._hand_port = diagram.GetOutputPort("hand_state")
@@ -107,8 +106,8 @@ class GraspProbe:
                    for a in self._object_geometries for b in self._table_geometries)
 
     def contacts(self, context):
-        return contacts.hand_contacts(self.grasp.plant, self.inspector,
-                                      self._contact_port.Eval(context), self.hand_bodies)
+        return contacts.hand_contacts(self.grasp.plant, self._contact_port.Eval(context),
+                                      self.hand_bodies)
 
     def sample(self, context, step, action):
         hand_state = self._hand_port.Eval(context)
