@@ -137,3 +137,13 @@ def test_weights_load_from_yaml(tmp_path):
     # With only wp left, the reward is 2 Rp.
     assert run.output("reward")[0] == pytest.approx(2.0 * terms[-1, RP])
     assert TERM_NAMES == ("Rp", "Rc", "Rq", "Rv", "Re")
+
+
+def test_contact_normals_point_into_the_object_and_forces_push_along_them(grasped):
+    run, _, _, _ = grasped
+    quality = run.grasp.quality
+    contacts = quality.reading(quality.GetMyContextFromRoot(run.context)).contacts
+    assert len(contacts) >= 4
+    for c in contacts:
+        assert np.linalg.norm(c.nhat_W) == pytest.approx(1.0)
+        assert np.dot(c.f_W, c.nhat_W) > 0  # a contact only pushes
