@@ -10,31 +10,14 @@ import html
 import time
 from pathlib import Path
 
-import numpy as np
 
 from grasp.config import load_config
 from grasp.diagram import make_grasp_diagram
 from grasp.objects import SHIPPED_OBJECTS, resolve_object
 from grasp.atomic import write_atomically
 from grasp.recording import make_meshcat, recorder_for
-from grasp.simulate import SCRIPTED_GRASP, describe, parse_action_sequence, run_sequence
-
-
-def held_grasp_summary(result):
-    """Figures of the last step (the hold): height, slip in the palm, digits, penetration."""
-    last = len(result.steps) - 1
-    hold = result.during(last)
-    digits = set.intersection(*[s.object_digits for s in hold]) if hold else set()
-    return {
-        "clearance_m": min(s.object_clearance_m for s in hold),
-        "slip_m": float(np.linalg.norm(hold[-1].p_PO_m - hold[0].p_PO_m)),
-        "digits": sorted(digits),
-        "held": bool(hold) and min(s.object_clearance_m for s in hold) > 0.05
-        and "thumb" in digits and len(digits) >= 2,
-        "max_object_depth_m": max(s.max_object_depth_m for s in result.samples),
-        "max_table_depth_m": max(s.max_table_depth_m for s in result.samples),
-        "hold_object_depth_m": max((s.max_object_depth_m for s in hold), default=0.0),
-    }
+from grasp.simulate import (SCRIPTED_GRASP, describe, held_grasp_summary, parse_action_sequence,
+                            run_sequence)
 
 
 def run_demo(out_dir, config_path=None, objects=SHIPPED_OBJECTS, sequence=SCRIPTED_GRASP,

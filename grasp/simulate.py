@@ -152,6 +152,23 @@ def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None
     return result
 
 
+def held_grasp_summary(result):
+    """Figures of the last step (the hold): height, slip in the palm, digits, penetration."""
+    last = len(result.steps) - 1
+    hold = result.during(last)
+    digits = set.intersection(*[s.object_digits for s in hold]) if hold else set()
+    clearance = min((s.object_clearance_m for s in hold), default=0.0)
+    return {
+        "clearance_m": clearance,
+        "slip_m": float(np.linalg.norm(hold[-1].p_PO_m - hold[0].p_PO_m)) if hold else 0.0,
+        "digits": sorted(digits),
+        "held": clearance > 0.05 and "thumb" in digits and len(digits) >= 2,
+        "max_object_depth_m": max(s.max_object_depth_m for s in result.samples),
+        "max_table_depth_m": max(s.max_table_depth_m for s in result.samples),
+        "hold_object_depth_m": max((s.max_object_depth_m for s in hold), default=0.0),
+    }
+
+
 def describe(result: SequenceResult) -> str:
     """Lines a person reads: at the end of each step, the object's height and what touches it."""
     lines = []

@@ -10,9 +10,9 @@ import pytest
 from pydrake.common import RandomGenerator
 
 from grasp.config import load_config
-from grasp.demo import held_grasp_summary
 from grasp.diagram import make_grasp_diagram
-from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence, run_sequence
+from grasp.simulate import (SCRIPTED_GRASP, held_grasp_summary, parse_action_sequence,
+                            run_sequence)
 
 pytestmark = pytest.mark.slow
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from grasp.config import load_config
-from grasp.demo import held_grasp_summary
 from grasp.diagram import make_grasp_diagram
-from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence, run_sequence
+from grasp.simulate import (SCRIPTED_GRASP, held_grasp_summary, parse_action_sequence,
+                            run_sequence)
 
 
 def scripted_grasp(name, yaw=0.0):
