@@ -117,7 +117,7 @@ def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
         raise ObjectModelError(f"object body {body.name()!r} has no collision geometry")
     points = np.array(points)
     lo, hi = points.min(axis=0), points.max(axis=0)
-    return 0.5 * (lo + hi) + _SIGNS * 0.5 * (hi - lo)
+    return np.where(_SIGNS > 0, hi, lo)
 
 
 def place_object(plant: MultibodyPlant, body, X_MB: RigidTransform, xy, yaw) -> None:
