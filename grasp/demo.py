@@ -10,11 +10,10 @@ import html
 import time
 from pathlib import Path
 
-
+from grasp.atomic import write_atomically
 from grasp.config import load_config
 from grasp.diagram import make_grasp_diagram
 from grasp.objects import SHIPPED_OBJECTS, resolve_object
-from grasp.atomic import write_atomically
 from grasp.recording import make_meshcat, recorder_for
 from grasp.simulate import (SCRIPTED_GRASP, describe, held_grasp_summary, parse_action_sequence,
                             run_sequence)
