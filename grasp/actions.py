@@ -223,6 +223,14 @@ class HandCommander(LeafSystem):
         self.DeclareStateOutputPort("active_action", self._active_index)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset_s, self._update)
 
+    def set_command(self, context, q_desired):
+        """Holds the hand at `q_desired` (24 joint positions) from this context on."""
+        state = context.get_mutable_discrete_state()
+        state.get_mutable_vector(self._command_index).SetFromVector(
+            np.concatenate([q_desired, np.zeros(N_ACTUATORS)]))
+        state.get_mutable_vector(self._feedforward_index).SetZero()
+        state.get_mutable_vector(self._integral_index).SetZero()
+
     def selected_action(self, context) -> int:
         value = float(self._action_port.Eval(context)[0])
         index = int(round(value))

@@ -97,11 +97,66 @@ class RewardConfig:
 
 
 @dataclass
+class InitiationState:
+    """A start of training: the palm relative to the object, the wrist and a finger posture."""
+
+    palm_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.12])
+    wrist_rad: float = 0.0
+    posture: str = "open"
+
+
+@dataclass
+class StrategyRule:
+    """"where <condition> prefer <action> by <amount>": added to Q(s, action) wherever the
+    condition holds, e.g. where: "p_PO_z < 0.06 and v_PO_z < 0.01", prefer: close, by: 5."""
+
+    where: str = ""
+    prefer: str = ""
+    by: float = 0.0
+
+
+def _default_initiation_set():
+    # Six starts around the box: above it, and offset across and in height.
+    return [InitiationState([0.0, 0.0, 0.14]), InitiationState([0.03, 0.0, 0.13]),
+            InitiationState([-0.03, 0.0, 0.13]), InitiationState([0.0, 0.03, 0.12]),
+            InitiationState([0.0, -0.03, 0.12]), InitiationState([0.02, -0.02, 0.16])]
+
+
+@dataclass
+class LearnerConfig:
+    """Training: value iteration from the initiation set, then SARSA episodes."""
+
+    exploration: float = 0.1  # ε of ε-greedy
+    learning_rate: float = 0.2  # α
+    discount: float = 0.9  # γ
+    # States are compared after dividing by these scales; h is in those scaled units.
+    novelty_threshold: float = 1.0
+    scale_position_m: float = 0.01
+    scale_velocity_m_per_s: float = 0.05
+    scale_angle_rad: float = 0.3
+    scale_joint_rad: float = 0.2
+    value_iteration_depth: int = 2
+    episodes: int = 40
+    episode_time_s: float = 4.0
+    # Episodes of one round act on the same snapshot of Q, in parallel; their updates are then
+    # applied in episode order, so the result does not depend on the number of workers.
+    episodes_per_round: int = 4
+    workers: int = 0  # processes; 0 means one per CPU core
+    checkpoint_every: int = 10
+    seed: int = 0
+    # An episode ends when the object's centre of mass has moved this far across the table.
+    knocked_away_m: float = 0.10
+    initiation_set: list[InitiationState] = field(default_factory=_default_initiation_set)
+    strategies: list[StrategyRule] = field(default_factory=list)
+
+
+@dataclass
 class GraspConfig:
     plant: MultibodyPlantConfig = field(default_factory=_default_plant)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
     # The learner chooses one basis action per decision step; rewards and quality are
     # evaluated at the same rate.
     decision_period_s: float = 0.1
@@ -141,6 +196,7 @@ def validate(config: GraspConfig) -> GraspConfig:
     if r.friction_pyramid_edges < 3:
         raise ConfigError("reward.friction_pyramid_edges must be at least 3, got "
                           f"{r.friction_pyramid_edges}")
+    _validate_learner(config)
     s = config.scene
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
@@ -159,6 +215,34 @@ def validate(config: GraspConfig) -> GraspConfig:
         raise ConfigError(f"scene.start_posture {s.start_posture!r} is not one of the postures "
                           f"{sorted(c.postures)}")
     return config
+
+
+def _validate_learner(config: GraspConfig):
+    from grasp.actions import ACTION_NAMES  # actions imports config
+    L = config.learner
+    for name in ("exploration", "learning_rate", "discount"):
+        value = getattr(L, name)
+        if not (math.isfinite(value) and 0 <= value <= 1):
+            raise ConfigError(f"learner.{name} must be in [0, 1], got {value!r}")
+    for name in ("novelty_threshold", "scale_position_m", "scale_velocity_m_per_s",
+                 "scale_angle_rad", "scale_joint_rad", "episode_time_s", "knocked_away_m"):
+        _check_positive(f"learner.{name}", getattr(L, name))
+    for name, low in (("value_iteration_depth", 0), ("episodes", 0), ("episodes_per_round", 1),
+                      ("workers", 0), ("checkpoint_every", 1), ("seed", 0)):
+        if getattr(L, name) < low:
+            raise ConfigError(f"learner.{name} must be at least {low}, got {getattr(L, name)}")
+    if not L.initiation_set:
+        raise ConfigError("learner.initiation_set is empty: training needs at least one start")
+    for k, start in enumerate(L.initiation_set):
+        if len(start.palm_offset_m) != 3:
+            raise ConfigError(f"learner.initiation_set[{k}].palm_offset_m must have 3 values")
+        if start.posture not in config.controller.postures:
+            raise ConfigError(f"learner.initiation_set[{k}].posture {start.posture!r} is not one "
+                              f"of {sorted(config.controller.postures)}")
+    for k, rule in enumerate(L.strategies):
+        if rule.prefer not in ACTION_NAMES:
+            raise ConfigError(f"learner.strategies[{k}].prefer: unknown action {rule.prefer!r}; "
+                              f"expected one of {', '.join(ACTION_NAMES)}")
 
 
 def load_config(path=None) -> GraspConfig:

@@ -52,6 +52,15 @@ class GraspDiagram:
     def plant_context(self, context: Context) -> Context:
         return self.plant.GetMyContextFromRoot(context)
 
+    def set_hand_start(self, context: Context, palm_xyz_m, wrist_rad, posture):
+        """Puts the hand, at rest, at a palm position, wrist angle and finger posture, and
+        makes the commander hold it there."""
+        q = start_positions(self.config, palm_xyz_m, wrist_rad, posture)
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        self.plant.SetPositions(plant_context, self.hand_instance, q)
+        self.plant.SetVelocities(plant_context, self.hand_instance, np.zeros(len(q)))
+        self.commander.set_command(self.commander.GetMyMutableContextFromRoot(context), q)
+
     def reward_log(self, context: Context):
         """(times, rows) of the decisions so far; rows are Rp, Rc, Rq, Rv, Re, R, epsilon."""
         log = self.reward_logger.FindLog(context)
@@ -64,13 +73,15 @@ def _posture_positions(config: GraspConfig, name: str) -> dict:
     return posture
 
 
-def start_positions(config: GraspConfig) -> np.ndarray:
-    """The hand's 24 joint positions at the start: palm pose and the start posture."""
+def start_positions(config: GraspConfig, palm_xyz_m=None, wrist_rad=None,
+                    posture=None) -> np.ndarray:
+    """The hand's 24 joint positions at a start: palm pose and finger posture (by default the
+    config's scene start)."""
     s = config.scene
     q = np.zeros(len(hand.HAND_JOINTS))
-    q[:3] = s.palm_start_xyz_m
-    q[3] = s.wrist_start_rad
-    for joint, angle in _posture_positions(config, s.start_posture).items():
+    q[:3] = s.palm_start_xyz_m if palm_xyz_m is None else palm_xyz_m
+    q[3] = s.wrist_start_rad if wrist_rad is None else wrist_rad
+    for joint, angle in _posture_positions(config, posture or s.start_posture).items():
         q[hand.HAND_JOINTS.index(joint)] = angle
     return q
 

@@ -52,6 +52,10 @@ class LearnerSystem(LeafSystem):
         self.DeclareStateOutputPort("action", self._action)
         self.DeclarePeriodicDiscreteUpdateEvent(decision_period_s, 0.0, self._decide)
         self.updates = 0
+        # With `recording`, every decision is kept as (state, action, reward received then;
+        # None at the first), for training to replay.
+        self.recording = False
+        self.decisions = []
 
     def reseed(self, seed):
         self._random = RandomGenerator(seed)
@@ -74,8 +78,10 @@ class LearnerSystem(LeafSystem):
             index, _ = self.q.nearest(state)
         values = self.q.values[index] if index >= 0 else self.q.q(state)
         action = self.choose(values)
+        reward = self._reward_port.Eval(context)[0] if previous_index >= 0 else None
+        if self.recording:
+            self.decisions.append((state.copy(), action, reward))
         if self.settings.training and previous_index >= 0:
-            reward = self._reward_port.Eval(context)[0]
             target = reward + self.settings.discount * values[action]
             self.q.update(int(previous_index), int(previous_action), target,
                           self.settings.learning_rate)

@@ -45,6 +45,8 @@ class QFunction:
         self._states = np.zeros((0, n))
         self._values = np.zeros((0, a))
         self._visits = np.zeros((0, a), dtype=np.int64)
+        self._bonus = np.zeros((0, a))  # what strategy rules added to each value
+        self.rules = []
         self._size = 0
         self._tree = None
         self._tree_size = 0
@@ -65,9 +67,13 @@ class QFunction:
     def visits(self):
         return self._visits[:self._size]
 
+    @property
+    def bonus(self):
+        return self._bonus[:self._size]
+
     def _grow(self):
         capacity = max(64, 2 * len(self._states))
-        for name in ("_scaled", "_states", "_values", "_visits"):
+        for name in ("_scaled", "_states", "_values", "_visits", "_bonus"):
             old = getattr(self, name)
             new = np.zeros((capacity, old.shape[1]), dtype=old.dtype)
             new[:len(old)] = old
@@ -109,7 +115,10 @@ class QFunction:
         self._states[i] = state
         self._values[i] = self.initial_value if values is None else values
         self._visits[i] = 0
+        self._bonus[i] = 0.0
         self._size += 1
+        for rule in self.rules:
+            self._apply(rule, i)
         if self._size - self._tree_size >= self.rebuild_every:
             self._rebuild()
         return i
@@ -126,10 +135,24 @@ class QFunction:
             return index, False
         if not grow:
             return -1, False
-        # A new state starts from its nearest neighbour's values, when it has one: the
-        # function stays as it was where nothing has been learned yet.
-        values = self._values[index] if index >= 0 else None
+        # A new state starts from its nearest neighbour's values, when it has one (less what
+        # strategy rules added there: the rules add their own where they hold).
+        values = self._values[index] - self._bonus[index] if index >= 0 else None
         return self.add(state, values), True
+
+    # --- strategy injection ------------------------------------------------------------
+    def inject(self, rule):
+        """Applies a strategy rule (grasp.strategy.Rule) to the stored states where it holds,
+        and to every state stored later; returns how many stored states it changed."""
+        self.rules.append(rule)
+        return sum(self._apply(rule, i) for i in range(self._size))
+
+    def _apply(self, rule, i) -> bool:
+        if not rule.holds(self._states[i]):
+            return False
+        self._values[i, rule.action] += rule.amount
+        self._bonus[i, rule.action] += rule.amount
+        return True
 
     def q(self, state):
         """Q(s, ·) from the nearest stored state (the initial values when empty)."""
@@ -141,6 +164,11 @@ class QFunction:
     def greedy(self, state) -> int:
         """The action of highest value at the nearest stored state (the first of equals)."""
         return int(np.argmax(self.q(state)))
+
+    def assign(self, index, action, value):
+        """Q[index, action] = value (value iteration writes its values this way)."""
+        self._values[index, action] = value
+        self._visits[index, action] += 1
 
     def update(self, index, action, target, learning_rate):
         """Q[index, action] += α (target − Q[index, action]); returns the change."""
@@ -157,10 +185,12 @@ class QFunction:
             "action_names": list(self.action_names), "scales": self.scales.tolist(),
             "novelty_threshold": self.novelty_threshold, "initial_value": self.initial_value,
             "rebuild_every": self.rebuild_every, "size": self._size, "config": self.metadata,
+            "strategies": [{"where": r.where, "prefer": self.action_names[r.action],
+                            "by": r.amount} for r in self.rules],
         }
         with atomic_output(path) as f:
             np.savez(f, states=self.states, values=self.values, visits=self.visits,
-                     metadata=np.array(json.dumps(metadata)))
+                     bonus=self.bonus, metadata=np.array(json.dumps(metadata)))
 
     @classmethod
     def load(cls, path, *, expect_state_names=None, expect_action_names=None):
@@ -169,9 +199,10 @@ class QFunction:
             raise PolicyFileError(f"{path}: no such policy file")
         try:
             with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in ("states", "values", "visits", "metadata")}
+                arrays = {k: data[k] for k in ("states", "values", "visits", "bonus",
+                                               "metadata")}
             metadata = json.loads(str(arrays["metadata"]))
-        except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
+        except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError, TypeError) as e:
             raise PolicyFileError(f"{path}: not a readable policy file "
                                   f"({type(e).__name__}: {e})") from None
         version = metadata.get("format_version")
@@ -187,14 +218,18 @@ class QFunction:
                 metadata["novelty_threshold"], initial_value=metadata["initial_value"],
                 rebuild_every=metadata["rebuild_every"], metadata=metadata["config"])
         states, values, visits = arrays["states"], arrays["values"], arrays["visits"]
+        bonus = arrays["bonus"]
         n, a = len(q.state_names), len(q.action_names)
         if (states.shape != (metadata["size"], n) or values.shape != (metadata["size"], a)
-                or visits.shape != values.shape):
+                or visits.shape != values.shape or bonus.shape != values.shape):
             raise PolicyFileError(f"{path}: arrays of shape {states.shape}, {values.shape} do "
                                   f"not match {metadata['size']} states x {n} variables x {a} "
                                   "actions")
-        for state, row, count in zip(states, values, visits):
+        for state, row, count, extra in zip(states, values, visits, bonus):
             i = q.add(state, row)
-            q._visits[i] = count
+            q._visits[i], q._bonus[i] = count, extra
         q._rebuild()
+        # Rules apply to states stored from now on; the stored ones carry them already.
+        from grasp.strategy import parse_rule
+        q.rules = [parse_rule(r["where"], r["prefer"], r["by"]) for r in metadata.get("strategies", [])]
         return q

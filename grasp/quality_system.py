@@ -29,6 +29,12 @@ class QualityReading:
     segments: tuple = ()  # names of the hand bodies touching the object
     contacts: list = field(default_factory=list)
 
+    def __deepcopy__(self, memo):
+        # Contexts are cloned (value iteration saves and restores them) and a clone deep-copies
+        # cached Python values; a reading is never changed after it is made, and its contacts
+        # hold geometry ids, which cannot be copied: share it.
+        return self
+
 
 class GraspQualitySystem(LeafSystem):
     def __init__(self, plant, scene_graph, hand_instance, object_body, length_m, edges=8):
