@@ -1,4 +1,4 @@
-"""The `grasp` command: simulate, bench and demo.
+"""The `grasp` command: simulate, train, bench and demo.
 
 Every error in what the user gave (a file, a name, a value) ends with one line on stderr that
 names it, and exit status 2; no output file is left half-written.
@@ -10,9 +10,11 @@ import sys
 
 from grasp.config import ConfigError, load_config
 from grasp.objects import ObjectModelError, resolve_object
+from grasp.qfunction import PolicyFileError
 from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
 
-USER_ERRORS = (ConfigError, ObjectModelError, SequenceError)
+
+USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError)
 
 
 def _simulate(args):
@@ -48,6 +50,29 @@ def _bench(args):
     if args.runs < 1:
         raise ConfigError(f"--runs must be at least 1, got {args.runs}")
     run_bench(args.json, objects=objects, runs=args.runs, config_path=args.config)
+    return 0
+
+
+def _train(args):
+    from grasp.training import load_run_config, train
+
+    if args.resume:
+        config = load_run_config(args.resume)
+        out = args.resume
+    else:
+        if not args.out:
+            raise ConfigError("grasp train needs --out DIR (or --resume DIR)")
+        config = load_config(args.config)
+        out = args.out
+    if args.episodes is not None:
+        config.learner.episodes = args.episodes
+    if args.workers is not None:
+        config.learner.workers = args.workers
+    print(f"training on {config.scene.object}: value iteration depth "
+          f"{config.learner.value_iteration_depth} from {len(config.learner.initiation_set)} "
+          f"starts, then {config.learner.episodes} episodes; writing {out}")
+    q = train(config, out, resume=bool(args.resume))
+    print(f"wrote {out}/policy.npz ({len(q)} states) and {out}/episodes.jsonl")
     return 0
 
 
@@ -87,6 +112,18 @@ def make_parser():
     bench.add_argument("--runs", type=int, default=5)
     bench.add_argument("--config", default=None)
     bench.set_defaults(run=_bench)
+
+    train = sub.add_parser("train", help="train a policy from a YAML config",
+                           description="Value iteration from the initiation set, then SARSA "
+                                       "episodes; writes DIR/policy.npz (also the checkpoint), "
+                                       "DIR/episodes.jsonl and DIR/config.yaml.")
+    train.add_argument("--config", default=None, help="a YAML file over the defaults")
+    train.add_argument("--out", default=None, help="the run's folder")
+    train.add_argument("--resume", default=None, metavar="DIR",
+                       help="go on from the last checkpoint of the run in DIR")
+    train.add_argument("--episodes", type=int, default=None, help="override learner.episodes")
+    train.add_argument("--workers", type=int, default=None, help="override learner.workers")
+    train.set_defaults(run=_train)
 
     demo = sub.add_parser("demo", help="the main job on built-in defaults",
                           description="Runs the scripted grasp on box, mug and banana and "

@@ -218,7 +218,6 @@ def validate(config: GraspConfig) -> GraspConfig:
 
 
 def _validate_learner(config: GraspConfig):
-    from grasp.actions import ACTION_NAMES  # actions imports config
     L = config.learner
     for name in ("exploration", "learning_rate", "discount"):
         value = getattr(L, name)
@@ -239,10 +238,12 @@ def _validate_learner(config: GraspConfig):
         if start.posture not in config.controller.postures:
             raise ConfigError(f"learner.initiation_set[{k}].posture {start.posture!r} is not one "
                               f"of {sorted(config.controller.postures)}")
+    from grasp.strategy import StrategyError, parse_rule
     for k, rule in enumerate(L.strategies):
-        if rule.prefer not in ACTION_NAMES:
-            raise ConfigError(f"learner.strategies[{k}].prefer: unknown action {rule.prefer!r}; "
-                              f"expected one of {', '.join(ACTION_NAMES)}")
+        try:
+            parse_rule(rule.where, rule.prefer, rule.by)
+        except StrategyError as e:
+            raise ConfigError(f"learner.strategies[{k}]: {e}") from None
 
 
 def load_config(path=None) -> GraspConfig:

@@ -99,11 +99,13 @@ class TrainingWorld:
                              start.wrist_rad, start.posture)
         return context
 
-    def run_episode(self, q: QFunction, index: int, seed: int, start_index: int):
-        """One ε-greedy SARSA episode acting on (a copy of) q; returns what it did."""
+    def run_episode(self, q: QFunction, index: int, seed: int, start_index: int,
+                    training=True):
+        """One episode acting on q: ε-greedy SARSA (it changes q: pass a copy), or frozen and
+        greedy (q is left as it is); returns what it did."""
         config, learner = self.config, self.learner
         learner.q = q
-        learner.settings = learning_settings(config, seed)
+        learner.settings = learning_settings(config, seed, training)
         learner.reseed(seed)
         learner.decisions = []
         context = self.simulator.get_mutable_context()

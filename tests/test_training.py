@@ -1,0 +1,137 @@
+"""Training: value iteration and SARSA raise the return; one seed gives one Q, serial or
+parallel; a run resumes to the same result; strategy rules steer the greedy action."""
+
+import json
+
+import numpy as np
+import pytest
+
+from grasp.actions import ACTION_NAMES, action_index
+from grasp.cli import main
+from grasp.config import InitiationState, StrategyRule, load_config
+from grasp.strategy import StrategyError, parse_rule
+from grasp.training import TrainingWorld, make_qfunction, train
+
+
+def tiny_config(episodes=4):
+    config = load_config()
+    L = config.learner
+    L.initiation_set = L.initiation_set[:2]
+    L.value_iteration_depth = 1
+    L.episodes = episodes
+    L.episode_time_s = 1.0
+    L.episodes_per_round = 2
+    L.checkpoint_every = 2
+    L.exploration = 0.3
+    L.seed = 5
+    return config
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    return train(tiny_config(), out, workers=1, progress=lambda *a: None), out
+
+
+def test_one_seed_gives_one_q_serial_and_parallel(serial_run, tmp_path):
+    q_serial, _ = serial_run
+    q_again = train(tiny_config(), tmp_path / "again", workers=1, progress=lambda *a: None)
+    q_parallel = train(tiny_config(), tmp_path / "parallel", workers=2,
+                       progress=lambda *a: None)
+    for other in (q_again, q_parallel):
+        np.testing.assert_array_equal(other.states, q_serial.states)
+        np.testing.assert_array_equal(other.values, q_serial.values)
+    assert len(q_serial) > 6
+
+
+def test_a_stopped_run_resumes_to_the_same_result(serial_run, tmp_path):
+    q_serial, out = serial_run
+    train(tiny_config(), tmp_path, workers=1, progress=lambda *a: None, stop_after_episodes=2)
+    lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 2
+    q = train(tiny_config(), tmp_path, resume=True, workers=1, progress=lambda *a: None)
+    np.testing.assert_array_equal(q.values, q_serial.values)
+    def records(path):
+        rows = [json.loads(line) for line in path.read_text().splitlines()]
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
+    assert records(tmp_path / "episodes.jsonl") == records(out / "episodes.jsonl")
+
+
+def test_training_raises_the_greedy_return(tmp_path):
+    """The frozen greedy policy from a start above the box, before and after 8 episodes."""
+    config = load_config()
+    L = config.learner
+    L.initiation_set = [InitiationState([0.0, 0.0, 0.14])]
+    L.value_iteration_depth, L.episodes, L.episode_time_s = 0, 8, 2.0
+    L.episodes_per_round, L.exploration, L.seed = 1, 0.1, 3
+    q = train(config, tmp_path, workers=1, progress=lambda *a: None)
+    world = TrainingWorld(config)
+    before = world.run_episode(make_qfunction(config), 0, 1, 0, training=False)
+    after = world.run_episode(q, 0, 1, 0, training=False)
+    assert ACTION_NAMES[before.decisions[0][1]] == "hold"  # an empty function does nothing
+    assert after.total > before.total + 0.1
+    # Frozen, the policy leaves the function as it was.
+    assert world.run_episode(q, 0, 1, 0, training=False).total == after.total
+
+
+def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
+    config = load_config()
+    q = make_qfunction(config)
+    low, high = np.zeros(29), np.zeros(29)
+    low[2], high[2] = 0.05, 0.10  # p_PO_z
+    i, _ = q.index_for(low)
+    j, _ = q.index_for(high)
+    assert q.greedy(low) == q.greedy(high) == 0
+    changed = q.inject(parse_rule("p_PO_z < 0.06", "close", 2.0))
+    assert changed == 1
+    assert q.greedy(low) == action_index("close") and q.greedy(high) == 0
+    # States stored later in the region get it too, once.
+    k, added = q.index_for(np.concatenate([[0.0, 0.02, 0.055], np.zeros(26)]))
+    assert added and q.values[k, action_index("close")] == 2.0
+
+
+def test_bad_rules_are_refused_with_the_name():
+    with pytest.raises(StrategyError, match="unknown state variable 'height'"):
+        parse_rule("height < 0.1", "close", 1.0)
+    with pytest.raises(StrategyError, match="unknown action 'squeeze'"):
+        parse_rule("p_PO_z < 0.1", "squeeze", 1.0)
+    with pytest.raises(StrategyError, match="is not"):
+        parse_rule("p_PO_z ~ 0.1", "close", 1.0)
+
+
+def first_grasp(q_config, tmp_path, name):
+    q = train(q_config, tmp_path / name, workers=1, progress=lambda *a: None)
+    lines = [json.loads(x) for x in
+             (tmp_path / name / "episodes.jsonl").read_text().splitlines()]
+    grasped = [r["episode"] for r in lines if r["grasped"]]
+    return (grasped[0] if grasped else len(lines)), q
+
+
+def test_an_injected_strategy_reaches_a_grasp_in_fewer_episodes(tmp_path):
+    def config(strategies):
+        c = load_config()
+        L = c.learner
+        # High and to the side: closing from here catches nothing; the box must be approached.
+        L.initiation_set = [InitiationState([0.06, 0.0, 0.20])]
+        L.value_iteration_depth = 0
+        L.episodes, L.episode_time_s, L.episodes_per_round = 3, 3.0, 1
+        L.exploration, L.seed = 0.1, 2
+        L.strategies = strategies
+        return c
+    rules = [StrategyRule("p_PO_z > 0.068", "approach", 10.0),
+             StrategyRule("p_PO_z < 0.068", "close", 10.0)]
+    with_rules, _ = first_grasp(config(rules), tmp_path, "injected")
+    without, _ = first_grasp(config([]), tmp_path, "plain")
+    assert with_rules < without
+
+
+def test_train_command_errors(tmp_path, capsys):
+    assert main(["train"]) == 2
+    assert "needs --out" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("learner: {strategies: [{where: 'height < 1', prefer: close, by: 1}]}\n")
+    assert main(["train", "--config", str(bad), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "learner.strategies[0]" in err and "height" in err
+    assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2
+    assert not (tmp_path / "x").exists()
