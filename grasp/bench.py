@@ -24,6 +24,7 @@ from grasp import actions
 from grasp.config import load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.objects import resolve_object
+from grasp.qfunction import QFunction
 from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts
 from grasp.atomic import write_atomically
 from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence
@@ -162,8 +163,68 @@ def bench_quality(n_contacts, trials=40, seed=0):
             "max_abs_difference": largest_difference, "trials": trials}
 
 
+def _learner_config(episodes, exploration, novelty):
+    config = load_config()
+    L = config.learner
+    L.value_iteration_depth, L.episodes, L.episode_time_s = 0, episodes, 2.0
+    L.episodes_per_round, L.exploration, L.novelty_threshold, L.seed = 8, exploration, novelty, 1
+    return config
+
+
+def bench_learner(out=print, episodes=32):
+    """Decisions per second in training, the parallel speed-up, and policy query times on
+    states gathered by real training."""
+    import tempfile
+
+    from grasp.training import train
+
+    quiet = lambda *a: None  # noqa: E731
+    with tempfile.TemporaryDirectory() as folder:
+        # Every visited state is stored (a tiny novelty threshold): the states of real episodes.
+        start = time.perf_counter()
+        q = train(_learner_config(episodes, 0.5, 1e-6), f"{folder}/serial", workers=1,
+                  progress=quiet)
+        serial_s = time.perf_counter() - start
+        start = time.perf_counter()
+        q_parallel = train(_learner_config(episodes, 0.5, 1e-6), f"{folder}/parallel",
+                           workers=2, progress=quiet)
+        parallel_s = time.perf_counter() - start
+        identical = bool(np.array_equal(q.values, q_parallel.values))
+        decisions = sum(json.loads(line)["length"]
+                        for line in open(f"{folder}/serial/episodes.jsonl"))
+    # States are stored in the order episodes visit them: the last fifth (later episodes)
+    # are the queries, the rest make the table.
+    split = int(0.8 * len(q))
+    real, queries = q.states[:split], q.states[split:]
+    rng = np.random.default_rng(0)
+    report = {"decisions_per_s": decisions / serial_s, "parallel_speedup": serial_s / parallel_s,
+              "parallel_identical_to_serial": identical, "training_states": len(q)}
+    scales = q.scales
+    for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
+        # Real training states; beyond those, copies of them jittered by a tenth of a scale
+        # unit, so the set keeps the shape of trajectories rather than of random noise.
+        picks = rng.integers(len(real), size=max(0, size - len(real)))
+        jittered = real[picks] + 0.1 * scales * rng.normal(size=(len(picks), real.shape[1]))
+        table = QFunction(q.state_names, q.action_names, scales, 1e-9)
+        for state in np.vstack([real, jittered])[:size]:
+            table.add(state)
+        times = []
+        for query in queries:
+            t0 = time.perf_counter()
+            table.greedy(query)
+            times.append(time.perf_counter() - t0)
+        report[f"policy_query_us_{label}"] = 1e6 * statistics.median(times)
+    out(f"learner: {report['decisions_per_s']:.0f} decisions/s in training; parallel speed-up "
+        f"x{report['parallel_speedup']:.2f} on 2 workers (same Q: {identical}); policy query "
+        f"{report['policy_query_us_1k']:.1f} / {report['policy_query_us_10k']:.1f} / "
+        f"{report['policy_query_us_100k']:.1f} us at 1k / 10k / 100k states "
+        f"(tables from {len(real)} real training states and jittered copies, queried with "
+        f"{len(queries)} states of later episodes; the paper: 2.9 ms at 10k)")
+    return report
+
+
 def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_path=None,
-              out=print):
+              out=print, learner=True):
     config = load_config(config_path)
     steps = parse_action_sequence(SCRIPTED_GRASP)
     report = {
@@ -191,6 +252,8 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
         out(f"grasp quality, {n} contacts x 8 edges: {q['ms']:.2f} ms (plain full hull "
             f"{q['plain_hull_ms']:.1f} ms, x{q['speedup']:.1f}; largest difference "
             f"{q['max_abs_difference']:.1e}; the paper's 21.4 ms)")
+    if learner:
+        report.update(bench_learner(out))
     first = report["objects"][objects[0]]
     # Top-level keys: the first object's figures (the box by default), beside the others.
     report["sim_steps_per_s"] = first["sim_steps_per_s"]["median"]

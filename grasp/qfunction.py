@@ -46,6 +46,7 @@ class QFunction:
         self._values = np.zeros((0, a))
         self._visits = np.zeros((0, a), dtype=np.int64)
         self._bonus = np.zeros((0, a))  # what strategy rules added to each value
+        self._squared_norms = np.zeros(0)
         self.rules = []
         self._size = 0
         self._tree = None
@@ -73,9 +74,9 @@ class QFunction:
 
     def _grow(self):
         capacity = max(64, 2 * len(self._states))
-        for name in ("_scaled", "_states", "_values", "_visits", "_bonus"):
+        for name in ("_scaled", "_states", "_values", "_visits", "_bonus", "_squared_norms"):
             old = getattr(self, name)
-            new = np.zeros((capacity, old.shape[1]), dtype=old.dtype)
+            new = np.zeros((capacity,) + old.shape[1:], dtype=old.dtype)
             new[:len(old)] = old
             setattr(self, name, new)
 
@@ -98,11 +99,13 @@ class QFunction:
             distance, index = self._tree.query(x)
             best, best_distance = int(index), float(distance)
         if self._tree_size < self._size:
+            # |t − x|² = |t|² − 2 t·x + |x|², with |t|² kept as states are added.
             tail = self._scaled[self._tree_size:self._size]
-            distances = np.linalg.norm(tail - x, axis=1)
-            k = int(np.argmin(distances))
-            if distances[k] < best_distance:
-                best, best_distance = self._tree_size + k, float(distances[k])
+            squared = self._squared_norms[self._tree_size:self._size] - 2.0 * (tail @ x)
+            k = int(np.argmin(squared))
+            distance = float(np.sqrt(max(squared[k] + x @ x, 0.0)))
+            if distance < best_distance:
+                best, best_distance = self._tree_size + k, distance
         return best, best_distance
 
     def add(self, state, values=None):
@@ -112,6 +115,7 @@ class QFunction:
             self._grow()
         i = self._size
         self._scaled[i] = x
+        self._squared_norms[i] = x @ x
         self._states[i] = state
         self._values[i] = self.initial_value if values is None else values
         self._visits[i] = 0
