@@ -33,7 +33,7 @@ from grasp.learner import LearnerSystem, LearningSettings
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
 from grasp.reward import TERM_NAMES
-from grasp.state import STATE_NAMES
+from grasp.state import STATE_NAMES, object_motion
 from grasp.strategy import rules_from_config
 
 RQ = TERM_NAMES.index("Rq")
@@ -69,7 +69,7 @@ class EpisodeResult:
     terms: np.ndarray  # the sums of Rp, Rc, Rq, Rv, Re over the episode
     total: float  # the return (undiscounted)
     grasped: bool
-    end: str  # grasp, knocked away, time limit
+    end: str  # grasp, knocked away, fell, time limit
     max_epsilon: float
     wall_s: float
     sim_s: float
@@ -113,13 +113,14 @@ class TrainingWorld:
         self.simulator.Initialize()
         diagram = self.grasp.diagram
         object_port = diagram.GetOutputPort("object_state")
-        start_xy = object_port.Eval(context)[4:6].copy()
+        p_com = self.grasp.object_body.default_com()
+        _, start_com, _ = object_motion(object_port.Eval(context), p_com)
         terms_port = diagram.GetOutputPort("reward_terms")
         total_port = diagram.GetOutputPort("reward")
         epsilon_port = diagram.GetOutputPort("epsilon")
         terms_sum, total, max_epsilon = np.zeros(len(TERM_NAMES)), 0.0, 0.0
         steps = int(round(config.learner.episode_time_s / self.dt))
-        start = time.perf_counter()
+        wall_start = time.perf_counter()
         end, reward = "time limit", 0.0
         for k in range(1, steps + 1):
             self.simulator.AdvanceTo(k * self.dt)  # the decision at k·Δ is still pending
@@ -131,15 +132,18 @@ class TrainingWorld:
             if terms[RQ] > 0:
                 end = "grasp"
                 break
-            moved = np.linalg.norm(object_port.Eval(context)[4:6] - start_xy)
-            if moved > config.learner.knocked_away_m:
+            _, position, _ = object_motion(object_port.Eval(context), p_com)
+            if np.linalg.norm(position[:2] - start_com[:2]) > config.learner.knocked_away_m:
                 end = "knocked away"
+                break
+            if position[2] < start_com[2] - 0.02:  # its centre of mass: tipped over, or fallen
+                end = "fell"
                 break
         return EpisodeResult(
             index=index, start=start_index, decisions=list(learner.decisions),
             final_reward=float(reward), terms=terms_sum, total=float(total),
             grasped=end == "grasp", end=end, max_epsilon=float(max_epsilon),
-            wall_s=time.perf_counter() - start, sim_s=context.get_time())
+            wall_s=time.perf_counter() - wall_start, sim_s=context.get_time())
 
     def value_iteration(self, q: QFunction, start_index: int, depth: int):
         """Algorithm 1 from one initiation state: [(state, action, value)] in visit order."""
@@ -287,6 +291,7 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
         out.mkdir(parents=True, exist_ok=True)
         write_atomically(out / "config.yaml", yaml_dump_typed(config))
         q = make_qfunction(config)
+        q.metadata["config_yaml"] = yaml_dump_typed(config)
         episodes_done, vi_done, grasps = 0, False, 0
         write_atomically(log_path, "")
     runner = Runner(config, min(workers, max(1, L.episodes_per_round, len(L.initiation_set))))
