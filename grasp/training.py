@@ -18,7 +18,7 @@ import json
 import multiprocessing
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -251,15 +251,6 @@ class Runner:
 
 
 # --- the training run ---------------------------------------------------------------------
-@dataclass
-class TrainingProgress:
-    episodes_done: int = 0
-    value_iteration_done: bool = False
-    grasps: int = 0
-    states: int = 0
-    log: list = field(default_factory=list)
-
-
 def _episode_record(result: EpisodeResult, q: QFunction) -> dict:
     record = {"episode": result.index, "start": result.start, "return": result.total,
               "length": len(result.decisions), "grasped": result.grasped, "end": result.end,
