@@ -3,6 +3,7 @@
 `make_grasp_diagram` returns a `GraspDiagram` with handles to what callers need. The diagram's
 exported ports, by name:
 - input `action`: the index of the basis action that drives the hand (see actions.ACTION_NAMES);
+- input `external_forces` (optional): forces applied to bodies, such as the judge's pushes;
 - output `state`: the 29-D state in the palm frame (state.STATE_NAMES);
 - outputs `contact_results`, `joint_torques` (the actuation actually applied to the hand's 24
   actuators, PD included, N or N·m), `hand_state`, `object_state`, `desired_state`,
@@ -197,6 +198,8 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                     reward.GetInputPort("segments_in_contact"))
     builder.Connect(effort.get_output_port(), reward.GetInputPort("effort"))
 
+    # Forces on bodies (ExternallyAppliedSpatialForce list), e.g. the judge's pushes; optional.
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "external_forces")
     if learner is None:
         builder.ExportInput(commander.GetInputPort("action"), "action")
     else:
