@@ -1,4 +1,4 @@
-"""The `grasp` command: simulate, train, bench and demo.
+"""The `grasp` command: simulate, train, eval, bench and demo.
 
 Every error in what the user gave (a file, a name, a value) ends with one line on stderr that
 names it, and exit status 2; no output file is left half-written.
@@ -76,6 +76,39 @@ def _train(args):
     return 0
 
 
+def _eval(args):
+    import json
+
+    from grasp.atomic import write_atomically
+    from grasp.evaluation import GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate
+
+    config = load_config(args.config)
+    source = resolve_object(args.object)
+    config.scene.object = args.object
+    if args.trials < 1:
+        raise ConfigError(f"--trials must be at least 1, got {args.trials}")
+    if args.policy == "scripted":
+        policy = ScriptedPolicy()
+    elif args.policy == "random":
+        policy = RandomPolicy()
+    else:
+        from grasp.actions import ACTION_NAMES
+        from grasp.qfunction import QFunction
+        from grasp.state import STATE_NAMES
+        q = QFunction.load(args.policy, expect_state_names=STATE_NAMES,
+                           expect_action_names=ACTION_NAMES)
+        policy = GreedyPolicy(q, name=str(args.policy))
+    result = evaluate(config, source, policy, args.trials, args.seed, config.evaluation)
+    print(f"{source.name}, {policy.name}: lift {result['lift_success_rate']:.0%} "
+          f"(95% {result['lift_ci95'][0]:.0%}–{result['lift_ci95'][1]:.0%}), shake "
+          f"{result['shake_success_rate']:.0%} (95% {result['shake_ci95'][0]:.0%}–"
+          f"{result['shake_ci95'][1]:.0%}) over {args.trials} trials")
+    if args.json:
+        write_atomically(args.json, json.dumps(result, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
 def _demo(args):
     from grasp.demo import run_demo
 
@@ -124,6 +157,24 @@ def make_parser():
     train.add_argument("--episodes", type=int, default=None, help="override learner.episodes")
     train.add_argument("--workers", type=int, default=None, help="override learner.workers")
     train.set_defaults(run=_train)
+
+    evaluation = sub.add_parser(
+        "eval", help="success rates of a policy over seeded trials",
+        description="Each trial draws the palm's start (±3 cm across, ±2 cm in height), the "
+                    "object's yaw over the whole circle and its mass (x0.7 to x1.5); the "
+                    "policy runs its episode; then the palm lifts and the object is pushed "
+                    "along ±x, ±y, ±z (10 m/s² x its mass).")
+    evaluation.add_argument("--policy", required=True,
+                            help="a policy file (.npz from grasp train), or scripted, random")
+    evaluation.add_argument("--object", default="box",
+                            help="a shipped object (box, mug, banana) or an SDF path")
+    evaluation.add_argument("--trials", type=int, default=20)
+    evaluation.add_argument("--seed", type=int, default=0)
+    evaluation.add_argument("--json", default=None, help="write the results here")
+    evaluation.add_argument("--condition", choices=["static"], default="static",
+                            help="the object at rest on the table (the only one so far)")
+    evaluation.add_argument("--config", default=None)
+    evaluation.set_defaults(run=_eval)
 
     demo = sub.add_parser("demo", help="the main job on built-in defaults",
                           description="Runs the scripted grasp on box, mug and banana and "

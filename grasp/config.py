@@ -151,12 +151,24 @@ class LearnerConfig:
 
 
 @dataclass
+class EvaluationConfig:
+    """What each evaluation trial draws (the ranges are printed with every result)."""
+
+    palm_start_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.14])
+    palm_across_m: float = 0.03  # ± on x and y
+    palm_height_m: float = 0.02  # ± on z
+    mass_scale: list[float] = field(default_factory=lambda: [0.7, 1.5])
+    episode_time_s: float = 4.0
+
+
+@dataclass
 class GraspConfig:
     plant: MultibodyPlantConfig = field(default_factory=_default_plant)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     # The learner chooses one basis action per decision step; rewards and quality are
     # evaluated at the same rate.
     decision_period_s: float = 0.1

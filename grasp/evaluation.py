@@ -111,3 +111,156 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings()) -> 
     return Judgement(lift_success=lift_success, shake_success=shake_success,
                      clearance_after_lift_m=clearance, worst_shift_m=worst_shift,
                      worst_turn_rad=worst_turn, digits_after_lift=digits)
+
+
+# --- evaluating a policy over seeded trials ---------------------------------------------
+SCRIPTED_STEPS = (("approach", 1.5), ("close", 0.8))
+
+
+class ScriptedPolicy:
+    """Approach the object (it knows where it is), close, then hold; never turns the wrist."""
+
+    name = "scripted"
+
+    def reset(self, seed):
+        pass
+
+    def act(self, time_s, state):
+        t = 0.0
+        for name, duration in SCRIPTED_STEPS:
+            t += duration
+            if time_s < t - 1e-9:
+                return actions.action_index(name)
+        return actions.action_index("hold")
+
+
+class RandomPolicy:
+    """A uniformly random basis action at every decision."""
+
+    name = "random"
+
+    def reset(self, seed):
+        from pydrake.common import RandomGenerator
+        self._random = RandomGenerator(seed)
+
+    def act(self, time_s, state):
+        return int(self._random() % len(actions.ACTION_NAMES))
+
+
+class GreedyPolicy:
+    """A frozen Q-function: the greedy action at the nearest stored state."""
+
+    def __init__(self, q, name="learned"):
+        self.q, self.name = q, name
+
+    def reset(self, seed):
+        pass
+
+    def act(self, time_s, state):
+        return self.q.greedy(state)
+
+
+def _uniform(generator, low, high):
+    return low + (high - low) * generator() / 2.0**32  # mt19937 draws 32-bit integers
+
+
+@dataclass
+class TrialDraw:
+    palm_offset_m: tuple
+    yaw_rad: float
+    mass_scale: float
+
+
+def draw_trial(generator, ranges) -> TrialDraw:
+    base = np.array(ranges.palm_start_offset_m, dtype=float)
+    across, height = ranges.palm_across_m, ranges.palm_height_m
+    offset = base + [_uniform(generator, -across, across), _uniform(generator, -across, across),
+                     _uniform(generator, -height, height)]
+    return TrialDraw(palm_offset_m=tuple(offset),
+                     yaw_rad=_uniform(generator, -math.pi, math.pi),
+                     mass_scale=_uniform(generator, *ranges.mass_scale))
+
+
+def run_trial(grasp, simulator, policy, draw: TrialDraw, episode_time_s, seed,
+              judge_settings=JudgeSettings()):
+    """One trial: place the object and the hand, run the policy's episode, judge the grasp."""
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.tree import SpatialInertia
+
+    config = grasp.config
+    context = grasp.diagram.CreateDefaultContext()
+    plant_context = grasp.plant.GetMyMutableContextFromRoot(context)
+    body = grasp.object_body
+    X_WB = grasp.plant.GetFreeBodyPose(plant_context, body)
+    X_turn = RigidTransform(RotationMatrix.MakeZRotation(draw.yaw_rad))
+    grasp.plant.SetFreeBodyPose(plant_context, body, X_turn @ X_WB)
+    M = body.CalcSpatialInertiaInBodyFrame(plant_context)
+    body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia(
+        M.get_mass() * draw.mass_scale, M.get_com(), M.get_unit_inertia()))
+    x, y = config.scene.object_xy_m
+    grasp.set_hand_start(context, np.array([x, y, 0.0]) + draw.palm_offset_m, 0.0, "open")
+    simulator.get_mutable_context().SetTimeStateAndParametersFrom(context)
+    live = simulator.get_mutable_context()
+    action_port = grasp.diagram.GetInputPort("action")
+    grasp.diagram.GetInputPort("external_forces").FixValue(live, [])
+    state_port = grasp.diagram.GetOutputPort("state")
+    epsilon_port = grasp.diagram.GetOutputPort("epsilon")
+    probe = GraspProbe(grasp)
+    policy.reset(seed)
+    dt = config.decision_period_s
+    time_to_grasp, deepest = None, 0.0
+    action_port.FixValue(live, [0.0])
+    simulator.Initialize()
+    for k in range(int(round(episode_time_s / dt))):
+        if k > 0:
+            simulator.AdvanceTo(k * dt)
+            if time_to_grasp is None and epsilon_port.Eval(live)[0] > 0:
+                time_to_grasp = k * dt
+            sample = probe.sample(live, 0, "")
+            deepest = max(deepest, sample.max_object_depth_m)
+        action_port.FixValue(live, [float(policy.act(k * dt, state_port.Eval(live)))])
+    simulator.AdvanceTo(episode_time_s)
+    epsilon = float(epsilon_port.Eval(live)[0])
+    segments = int(grasp.diagram.GetOutputPort("segments_in_contact").Eval(live)[0])
+    verdict = judge_grasp(grasp, simulator, judge_settings)
+    return {"lift_success": verdict.lift_success, "shake_success": verdict.shake_success,
+            "epsilon_at_end": epsilon, "time_to_grasp_s": time_to_grasp,
+            "segments_in_contact": segments, "deepest_penetration_m": deepest,
+            "palm_offset_m": list(draw.palm_offset_m), "yaw_rad": draw.yaw_rad,
+            "mass_scale": draw.mass_scale, "worst_shift_m": verdict.worst_shift_m,
+            "worst_turn_rad": verdict.worst_turn_rad}
+
+
+def evaluate(config, source, policy, trials, seed, ranges, out=print):
+    """Success rates with Wilson intervals and the per-trial records."""
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.analysis import Simulator
+
+    from grasp.diagram import make_grasp_diagram
+
+    grasp = make_grasp_diagram(config, source)
+    simulator = Simulator(grasp.diagram)
+    generator = RandomGenerator(seed)
+    records = []
+    for trial in range(trials):
+        draw = draw_trial(generator, ranges)
+        record = run_trial(grasp, simulator, policy, draw, ranges.episode_time_s,
+                           seed * 100003 + trial)
+        record["trial"] = trial
+        records.append(record)
+        out(f"trial {trial + 1}/{trials}: lift {'ok' if record['lift_success'] else 'no'}, "
+            f"shake {'ok' if record['shake_success'] else 'no'}")
+    lifts = sum(r["lift_success"] for r in records)
+    shakes = sum(r["shake_success"] for r in records)
+    return {"object": source.name, "policy": policy.name, "condition": "static",
+            "trials": trials, "seed": seed,
+            "lift_success_rate": lifts / trials if trials else 0.0,
+            "shake_success_rate": shakes / trials if trials else 0.0,
+            "lift_ci95": list(wilson_interval(lifts, trials)),
+            "shake_ci95": list(wilson_interval(shakes, trials)),
+            "ranges": {"palm_start_offset_m": list(ranges.palm_start_offset_m),
+                       "palm_across_m": ranges.palm_across_m,
+                       "palm_height_m": ranges.palm_height_m, "yaw_rad": [-math.pi, math.pi],
+                       "mass_scale": list(ranges.mass_scale),
+                       "episode_time_s": ranges.episode_time_s},
+            "per_trial": records}

@@ -37,3 +37,56 @@ def test_an_open_hand_lifts_nothing():
     result = judged("box", "approach:1.5,open:0.3")
     assert not result.lift_success and not result.shake_success
     assert result.clearance_after_lift_m < 0.01
+
+
+def test_eval_command_writes_its_schema(tmp_path, capsys):
+    import json
+
+    from grasp.cli import main
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--policy", "scripted", "--object", "box", "--trials", "2",
+                 "--seed", "3", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    for key in ("object", "trials", "seed", "lift_success_rate", "shake_success_rate",
+                "lift_ci95", "shake_ci95", "per_trial", "ranges"):
+        assert key in result
+    assert result["trials"] == 2 and len(result["per_trial"]) == 2
+    for record in result["per_trial"]:
+        for key in ("lift_success", "shake_success", "epsilon_at_end", "time_to_grasp_s",
+                    "segments_in_contact", "deepest_penetration_m"):
+            assert key in record
+    assert result["lift_success_rate"] == 1.0  # the script grasps the box
+    # One seed, one result.
+    again = tmp_path / "again.json"
+    main(["eval", "--policy", "scripted", "--trials", "2", "--seed", "3", "--json", str(again)])
+    assert json.loads(again.read_text())["per_trial"] == result["per_trial"]
+
+
+def test_eval_takes_a_policy_file_and_an_sdf_path(tmp_path, capsys):
+    import json
+
+    import numpy as np
+
+    from grasp.actions import ACTION_NAMES
+    from grasp.cli import main
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES
+    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1e6)
+    q.add(np.zeros(29))
+    q.values[0, ACTION_NAMES.index("approach")] = 1.0
+    q.save(tmp_path / "policy.npz")
+    ball = tmp_path / "ball.sdf"
+    ball.write_text(
+        '<?xml version="1.0"?><sdf version="1.9"><model name="ball"><link name="ball">'
+        '<pose>0 0 0.035 0 0 0</pose><inertial><mass>0.1</mass><inertia><ixx>5e-5</ixx>'
+        '<iyy>5e-5</iyy><izz>5e-5</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia>'
+        '</inertial><collision name="c"><geometry><sphere><radius>0.035</radius></sphere>'
+        '</geometry></collision></link></model></sdf>')
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--policy", str(tmp_path / "policy.npz"), "--object", str(ball),
+                 "--trials", "1", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["object"] == "ball"
+    bad = tmp_path / "broken.npz"
+    bad.write_bytes(b"not a policy")
+    assert main(["eval", "--policy", str(bad), "--trials", "1"]) == 2
+    assert "not a readable policy file" in capsys.readouterr().err
