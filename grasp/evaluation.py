@@ -12,12 +12,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
-from grasp import actions, hand
+from grasp import actions
 from grasp.simulate import GraspProbe
 
 
@@ -58,13 +57,9 @@ PUSH_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 
 
 
 def _object_in_palm(grasp, context):
-    """p_PO and R_PO of the object's body frame."""
-    q = grasp.diagram.GetOutputPort("hand_state").Eval(context)[:4]
-    x = grasp.diagram.GetOutputPort("object_state").Eval(context)
-    X_WP = hand.palm_pose(q)
-    R_WO = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4])))
-    R_PW = X_WP.rotation().inverse()
-    return R_PW.multiply(x[4:7] - X_WP.translation()), R_PW @ R_WO
+    """p_PO (the centre of mass) and R_PO, from the diagram's 29-D state."""
+    state = grasp.diagram.GetOutputPort("state").Eval(context)
+    return state[:3].copy(), RollPitchYaw(state[6:9]).ToRotationMatrix()
 
 
 def _held(digits):
