@@ -1,7 +1,11 @@
 """The paper's 29-D state, in the palm frame P (see grasp/hand.py for P).
 
 Order (STATE_NAMES): the object's centre of mass p_PO (3, m) and its velocity relative to the
-palm, expressed in P (3, m/s); the object's orientation in P as roll-pitch-yaw angles (3, rad);
+palm, expressed in P (3, m/s); the object's orientation as roll-pitch-yaw angles (3, rad) in the
+palm's heading frame H = Rz(wrist yaw), which is P turned face up: an object standing upright
+reads roll = pitch = 0 whatever the wrist does, and yaw_HO is its turn relative to the hand.
+(Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
+two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
 angle f_<digit> of each digit (5, rad).
 """
@@ -14,7 +18,7 @@ from pydrake.systems.framework import LeafSystem
 from grasp import hand
 
 STATE_NAMES = (
-    ("p_PO_x", "p_PO_y", "p_PO_z", "v_PO_x", "v_PO_y", "v_PO_z", "roll_PO", "pitch_PO", "yaw_PO")
+    ("p_PO_x", "p_PO_y", "p_PO_z", "v_PO_x", "v_PO_y", "v_PO_z", "roll_HO", "pitch_HO", "yaw_HO")
     + tuple(f"q_{d}_{k}" for d in hand.DIGITS for k in (1, 2, 3))
     + tuple(f"f_{d}" for d in hand.DIGITS)
 )
@@ -52,7 +56,7 @@ def grasp_state(hand_state, object_state, p_BoBcm_B) -> np.ndarray:
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
-        RollPitchYaw(R_PW @ R_WO).vector(),
+        RollPitchYaw(RotationMatrix.MakeZRotation(-q[3]) @ R_WO).vector(),
         q[_FLEXION],
         q[_ABDUCTION],
     ])

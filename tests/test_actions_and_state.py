@@ -113,8 +113,9 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
     plant.SetPositions(pc, grasp.hand_instance, q)
     # Worked by hand: R_WP = Rz(90°) Rx(180°) has columns x_P = y_W, y_P = x_W, z_P = -z_W.
     R_WP = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], dtype=float)
-    R_PO = RollPitchYaw(0.2, -0.1, 0.3).ToRotationMatrix()
-    R_WO = RotationMatrix(R_WP) @ R_PO
+    # The angles are taken in the heading frame H = Rz(90°): the object tilted by roll 0.2 and
+    # pitch -0.1 and turned 0.3 rad beyond the hand's heading.
+    R_WO = RotationMatrix.MakeZRotation(np.pi / 2) @ RollPitchYaw(0.2, -0.1, 0.3).ToRotationMatrix()
     p_WO = np.array([0.1 + 0.02, 0.2 + 0.03, 0.3 - 0.05])  # centre of mass
     p_WBo = p_WO - R_WO.multiply(p_BoBcm)
     plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WO, p_WBo))
@@ -130,3 +131,10 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
     np.testing.assert_allclose(state[9:24], np.linspace(0.1, 1.5, 15), atol=1e-12)
     np.testing.assert_allclose(state[24:], [0.5, -0.1, 0.0, 0.1, 0.2], atol=1e-12)
     assert names["q_thumb_1"] == pytest.approx(0.1) and names["f_thumb"] == pytest.approx(0.5)
+    # Upright and turned 1 rad in the world, with the hand turned 90°: yaw_HO = 1 − π/2, and a
+    # hair of tilt either way leaves roll near 0 (in P itself it would jump between ±π).
+    for tilt in (1e-6, -1e-6):
+        R_WO = RotationMatrix.MakeZRotation(1.0) @ RotationMatrix.MakeXRotation(tilt)
+        plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WO, p_WBo))
+        state = grasp.diagram.GetOutputPort("state").Eval(context)
+        np.testing.assert_allclose(state[6:9], [tilt, 0.0, 1.0 - np.pi / 2], atol=1e-9)
