@@ -80,25 +80,19 @@ def _eval(args):
     import json
 
     from grasp.atomic import write_atomically
-    from grasp.evaluation import GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate
+    from grasp.evaluation import evaluate, make_policy
 
     config = load_config(args.config)
     source = resolve_object(args.object)
     config.scene.object = args.object
     if args.trials < 1:
         raise ConfigError(f"--trials must be at least 1, got {args.trials}")
-    if args.policy == "scripted":
-        policy = ScriptedPolicy()
-    elif args.policy == "random":
-        policy = RandomPolicy()
-    else:
-        from grasp.actions import ACTION_NAMES
-        from grasp.qfunction import QFunction
-        from grasp.state import STATE_NAMES
-        q = QFunction.load(args.policy, expect_state_names=STATE_NAMES,
-                           expect_action_names=ACTION_NAMES)
-        policy = GreedyPolicy(q, name=str(args.policy))
-    result = evaluate(config, source, policy, args.trials, args.seed, config.evaluation)
+    if args.workers is not None:
+        if args.workers < 0:
+            raise ConfigError(f"--workers must be at least 0, got {args.workers}")
+        config.evaluation.workers = args.workers
+    policy = make_policy(args.policy)
+    result = evaluate(config, source, policy, args.trials, args.seed, args.condition)
     print(f"{source.name}, {policy.name}: lift {result['lift_success_rate']:.0%} "
           f"(95% {result['lift_ci95'][0]:.0%}–{result['lift_ci95'][1]:.0%}), shake "
           f"{result['shake_success_rate']:.0%} (95% {result['shake_ci95'][0]:.0%}–"
@@ -161,9 +155,10 @@ def make_parser():
     evaluation = sub.add_parser(
         "eval", help="success rates of a policy over seeded trials",
         description="Each trial draws the palm's start (±3 cm across, ±2 cm in height), the "
-                    "object's yaw over the whole circle and its mass (x0.7 to x1.5); the "
-                    "policy runs its episode; then the palm lifts and the object is pushed "
-                    "along ±x, ±y, ±z (10 m/s² x its mass).")
+                    "object's yaw over the whole circle, its mass (x0.7 to x1.5) and the "
+                    "hand-object friction (0.5 to 1.0) (ranges: the config's evaluation "
+                    "section); the policy runs its episode; then the palm lifts and the object "
+                    "is pushed along ±x, ±y, ±z (10 m/s² x its mass).")
     evaluation.add_argument("--policy", required=True,
                             help="a policy file (.npz from grasp train), or scripted, random")
     evaluation.add_argument("--object", default="box",
@@ -171,8 +166,11 @@ def make_parser():
     evaluation.add_argument("--trials", type=int, default=20)
     evaluation.add_argument("--seed", type=int, default=0)
     evaluation.add_argument("--json", default=None, help="write the results here")
-    evaluation.add_argument("--condition", choices=["static"], default="static",
-                            help="the object at rest on the table (the only one so far)")
+    evaluation.add_argument("--condition", choices=["static", "moving"], default="static",
+                            help="static: the object at rest on the table; moving: it starts "
+                                 "8 cm away and slides toward the hand at 0.1-0.3 m/s")
+    evaluation.add_argument("--workers", type=int, default=None,
+                            help="processes (default: the config's, 0 = one per core)")
     evaluation.add_argument("--config", default=None)
     evaluation.set_defaults(run=_eval)
 

@@ -158,7 +158,17 @@ class EvaluationConfig:
     palm_across_m: float = 0.03  # ± on x and y
     palm_height_m: float = 0.02  # ± on z
     mass_scale: list[float] = field(default_factory=lambda: [0.7, 1.5])
+    # The friction coefficient between the hand's skin and the object, as the plant combines
+    # them (the object's own coefficient is set to give it; its friction on the table follows).
+    friction: list[float] = field(default_factory=lambda: [0.5, 1.0])
     episode_time_s: float = 4.0
+    # The moving condition: the object starts this far from the spot under the palm's start,
+    # in a drawn direction, and the table carries it toward that spot at a drawn speed until
+    # the hand first touches it (or it has gone twice that far); then it slides free.
+    moving_start_distance_m: float = 0.08
+    moving_speed_m_per_s: list[float] = field(default_factory=lambda: [0.1, 0.3])
+    # Trials run in this many processes (0: one per CPU core); results do not depend on it.
+    workers: int = 0
 
 
 @dataclass
@@ -209,6 +219,7 @@ def validate(config: GraspConfig) -> GraspConfig:
         raise ConfigError("reward.friction_pyramid_edges must be at least 3, got "
                           f"{r.friction_pyramid_edges}")
     _validate_learner(config)
+    _validate_evaluation(config.evaluation)
     s = config.scene
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
@@ -256,6 +267,25 @@ def _validate_learner(config: GraspConfig):
             parse_rule(rule.where, rule.prefer, rule.by)
         except StrategyError as e:
             raise ConfigError(f"learner.strategies[{k}]: {e}") from None
+
+
+def _validate_evaluation(e: EvaluationConfig):
+    if len(e.palm_start_offset_m) != 3:
+        raise ConfigError("evaluation.palm_start_offset_m must have 3 values, got "
+                          f"{len(e.palm_start_offset_m)}")
+    for name in ("palm_across_m", "palm_height_m"):
+        if not getattr(e, name) >= 0:
+            raise ConfigError(f"evaluation.{name} must be >= 0, got {getattr(e, name)}")
+    for name in ("episode_time_s", "moving_start_distance_m"):
+        _check_positive(f"evaluation.{name}", getattr(e, name))
+    for name, top in (("mass_scale", math.inf), ("friction", 2.0),
+                      ("moving_speed_m_per_s", math.inf)):
+        pair = getattr(e, name)
+        if len(pair) != 2 or not (0 < pair[0] <= pair[1] < top):
+            raise ConfigError(f"evaluation.{name} must be [low, high] with 0 < low <= high"
+                              f"{f' < {top:g}' if math.isfinite(top) else ''}, got {pair}")
+    if e.workers < 0:
+        raise ConfigError(f"evaluation.workers must be at least 0, got {e.workers}")
 
 
 def load_config(path=None) -> GraspConfig:

@@ -58,20 +58,10 @@ def digits_touching(contacts, other_name):
             if c.other == other_name and c.segment != "palm"}
 
 
-class FrictionTable:
-    """The friction coefficient Drake uses for a pair of geometries, read from their
-    `drake:` proximity properties and combined as the plant combines them."""
-
-    def __init__(self, inspector):
-        self._inspector = inspector
-        self._cache = {}
-
-    def mu(self, geometry_a, geometry_b) -> float:
-        key = (geometry_a, geometry_b)
-        if key not in self._cache:
-            frictions = [self._inspector.GetProximityProperties(g).GetProperty(
-                "material", "coulomb_friction") for g in key]
-            combined = CalcContactFrictionFromSurfaceProperties(*frictions)
-            # In discrete mode Drake uses the dynamic coefficient only.
-            self._cache[key] = combined.dynamic_friction()
-        return self._cache[key]
+def combined_friction(inspector, geometry_a, geometry_b) -> float:
+    """The friction coefficient Drake uses between two geometries: their `drake:` proximity
+    properties (as `inspector` sees them: a context's, when friction is set per trial) combined
+    as the plant combines them; in discrete mode the dynamic coefficient only."""
+    frictions = [inspector.GetProximityProperties(g).GetProperty("material", "coulomb_friction")
+                 for g in (geometry_a, geometry_b)]
+    return CalcContactFrictionFromSurfaceProperties(*frictions).dynamic_friction()

@@ -15,14 +15,16 @@ exported ports, by name:
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.geometry import (Meshcat, MeshcatVisualizer, MeshcatVisualizerParams,
+                              ProximityProperties, Role, RoleAssign)
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from grasp import actions, hand
+from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
 from grasp.objects import (ObjectSource, add_package, collision_box_corners, max_surface_distance,
                            package_url, place_object, resolve_object, the_free_body)
@@ -61,6 +63,39 @@ class GraspDiagram:
         self.plant.SetPositions(plant_context, self.hand_instance, q)
         self.plant.SetVelocities(plant_context, self.hand_instance, np.zeros(len(q)))
         self.commander.set_command(self.commander.GetMyMutableContextFromRoot(context), q)
+
+    def hand_object_friction(self, context: Context) -> float:
+        """The friction coefficient between the hand's skin and the object, in `context`."""
+        inspector = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(context)).inspector()
+        return combined_friction(inspector, self._skin_geometry(), self.object_geometries()[0])
+
+    def object_geometries(self):
+        return self.plant.GetCollisionGeometriesForBody(self.object_body)
+
+    def _skin_geometry(self):
+        # Every hand geometry carries the same skin properties (models/hand.sdf); the palm's.
+        return self.plant.GetCollisionGeometriesForBody(
+            self.plant.GetBodyByName("palm", self.hand_instance))[0]
+
+    def set_hand_object_friction(self, context: Context, mu: float):
+        """Sets the object's surface friction in `context` so that it and the hand's skin
+        combine (as the plant combines them) to `mu`. Its friction with the table follows."""
+        inspector = self.scene_graph.model_inspector()
+        mu_hand = inspector.GetProximityProperties(self._skin_geometry()).GetProperty(
+            "material", "coulomb_friction").dynamic_friction()
+        # 2 a b / (a + b) = mu  =>  b = mu a / (2 a − mu); needs mu < 2 a.
+        if not 0 < mu < 2 * mu_hand:
+            raise ValueError(f"hand-object friction {mu} is out of reach: the hand's skin has "
+                             f"{mu_hand}, so it must be in (0, {2 * mu_hand})")
+        mu_object = mu * mu_hand / (2 * mu_hand - mu)
+        scene_graph_context = self.scene_graph.GetMyMutableContextFromRoot(context)
+        for geometry in self.object_geometries():
+            properties = ProximityProperties(inspector.GetProximityProperties(geometry))
+            properties.UpdateProperty("material", "coulomb_friction",
+                                      CoulombFriction(mu_object, mu_object))
+            self.scene_graph.AssignRole(scene_graph_context, self.plant.get_source_id(),
+                                        geometry, properties, RoleAssign.kReplace)
 
     def reward_log(self, context: Context):
         """(times, rows) of the decisions so far; rows are Rp, Rc, Rq, Rv, Re, R, epsilon."""
@@ -185,6 +220,8 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     builder.Connect(plant.get_contact_results_output_port(),
                     quality.GetInputPort("contact_results"))
     builder.Connect(object_state, quality.GetInputPort("object_state"))
+    builder.Connect(scene.scene_graph.get_query_output_port(),
+                    quality.GetInputPort("geometry_query"))
     torques = plant.get_net_actuation_output_port(hand_instance)
     effort = builder.AddSystem(make_effort_integrator(len(hand.HAND_JOINTS),
                                                       config.plant.time_step))

@@ -17,7 +17,9 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
 from grasp import actions
+from grasp.contacts import combined_friction
 from grasp.simulate import GraspProbe
+from grasp.state import object_motion
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96):
@@ -84,7 +86,8 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings()) -> 
     p_ref, R_ref = _object_in_palm(grasp, context)
     mass = grasp.object_body.get_mass(grasp.plant.GetMyContextFromRoot(context))
     worst_shift, worst_turn, shake_success = 0.0, 0.0, lift_success
-    for direction in PUSH_DIRECTIONS:
+    # Pushes cannot make a failed lift a success: they are skipped then (a quarter the time).
+    for direction in PUSH_DIRECTIONS if lift_success else ():
         push = ExternallyAppliedSpatialForce()
         push.body_index = grasp.object_body.index()
         push.p_BoBq_B = grasp.object_body.default_com()
@@ -155,8 +158,25 @@ class GreedyPolicy:
         return self.q.greedy(state)
 
 
+def make_policy(spec: str):
+    """A baseline by name (`scripted`, `random`) or a saved policy file, frozen and greedy."""
+    if spec == "scripted":
+        return ScriptedPolicy()
+    if spec == "random":
+        return RandomPolicy()
+    from grasp.actions import ACTION_NAMES
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES
+
+    q = QFunction.load(spec, expect_state_names=STATE_NAMES, expect_action_names=ACTION_NAMES)
+    return GreedyPolicy(q, name=str(spec))
+
+
 def _uniform(generator, low, high):
     return low + (high - low) * generator() / 2.0**32  # mt19937 draws 32-bit integers
+
+
+CONDITIONS = ("static", "moving")
 
 
 @dataclass
@@ -164,98 +184,264 @@ class TrialDraw:
     palm_offset_m: tuple
     yaw_rad: float
     mass_scale: float
+    friction: float = 0.8  # between the hand and the object
+    direction_rad: float = 0.0  # moving condition: where the object starts, seen from the spot
+    speed_m_per_s: float = 0.0  # moving condition: how fast the table carries it
 
 
 def draw_trial(generator, ranges) -> TrialDraw:
+    """One trial's draws, always all of them and in this order (a condition ignores some), so
+    that trial k of a seed is the same trial in every condition."""
     base = np.array(ranges.palm_start_offset_m, dtype=float)
     across, height = ranges.palm_across_m, ranges.palm_height_m
     offset = base + [_uniform(generator, -across, across), _uniform(generator, -across, across),
                      _uniform(generator, -height, height)]
     return TrialDraw(palm_offset_m=tuple(offset),
                      yaw_rad=_uniform(generator, -math.pi, math.pi),
-                     mass_scale=_uniform(generator, *ranges.mass_scale))
+                     mass_scale=_uniform(generator, *ranges.mass_scale),
+                     friction=_uniform(generator, *ranges.friction),
+                     direction_rad=_uniform(generator, -math.pi, math.pi),
+                     speed_m_per_s=_uniform(generator, *ranges.moving_speed_m_per_s))
 
 
-def run_trial(grasp, simulator, policy, draw: TrialDraw, episode_time_s, seed,
-              judge_settings=JudgeSettings()):
-    """One trial: place the object and the hand, run the policy's episode, judge the grasp."""
+class TableDrive:
+    """The moving condition's conveyor: a horizontal force on the object, at the middle of its
+    base, that cancels the table's friction and holds its velocity at `speed` toward the spot
+    under the palm's start, until the hand first touches it or it has gone `2 distance`."""
+
+    GAIN_PER_S = 10.0  # velocity feedback; updated every control period
+
+    def __init__(self, grasp, context, draw: TrialDraw, distance_m):
+        self.grasp = grasp
+        plant = grasp.plant
+        self._toward = -np.array([math.cos(draw.direction_rad), math.sin(draw.direction_rad)])
+        self._speed = draw.speed_m_per_s
+        self._limit = 2.0 * distance_m
+        plant_context = plant.GetMyContextFromRoot(context)
+        self._mass = grasp.object_body.get_mass(plant_context)
+        inspector = grasp.scene_graph.get_query_output_port().Eval(
+            grasp.scene_graph.GetMyContextFromRoot(context)).inspector()
+        table = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))[0]
+        self.table_friction = combined_friction(inspector, table, grasp.object_geometries()[0])
+        com = grasp.object_body.default_com()
+        self._p_BoBq_B = np.array([com[0], com[1], grasp.object_corners_B[:, 2].min()])
+        self._start = self._com_xy(context)
+        self.driving = True
+
+    def _com_xy(self, context):
+        _, p, v = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
+                                self.grasp.object_body.default_com())
+        return p[:2].copy()
+
+    def forces(self, context):
+        """The force list for the next control period (empty once the drive has stopped)."""
+        if self.driving:
+            touched = self.grasp.diagram.GetOutputPort("contact_flags").Eval(context).any()
+            gone = np.linalg.norm(self._com_xy(context) - self._start)
+            self.driving = not touched and gone < self._limit
+        if not self.driving:
+            return []
+        _, _, v = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
+                                self.grasp.object_body.default_com())
+        wanted = self._speed * self._toward
+        f_xy = self._mass * (self.table_friction * 9.81 * self._toward
+                             + self.GAIN_PER_S * (wanted - v[:2]))
+        push = ExternallyAppliedSpatialForce()
+        push.body_index = self.grasp.object_body.index()
+        push.p_BoBq_B = self._p_BoBq_B
+        push.F_Bq_W = SpatialForce(tau=[0, 0, 0], f=[f_xy[0], f_xy[1], 0.0])
+        return [push]
+
+
+def trial_start(grasp, draw: TrialDraw, condition, ranges):
+    """The diagram context a trial starts from: the object turned, weighted and given its
+    friction (and, moving, set off and sliding), the hand open at the drawn palm start."""
     from pydrake.math import RigidTransform
+    from pydrake.multibody.math import SpatialVelocity
     from pydrake.multibody.tree import SpatialInertia
 
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; expected one of "
+                         f"{', '.join(CONDITIONS)}")
     config = grasp.config
     context = grasp.diagram.CreateDefaultContext()
-    plant_context = grasp.plant.GetMyMutableContextFromRoot(context)
-    body = grasp.object_body
-    X_WB = grasp.plant.GetFreeBodyPose(plant_context, body)
-    X_turn = RigidTransform(RotationMatrix.MakeZRotation(draw.yaw_rad))
-    grasp.plant.SetFreeBodyPose(plant_context, body, X_turn @ X_WB)
+    plant, body = grasp.plant, grasp.object_body
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    X_WB = plant.GetFreeBodyPose(plant_context, body)
+    X_WB = RigidTransform(RotationMatrix.MakeZRotation(draw.yaw_rad)) @ X_WB
+    if condition == "moving":
+        away = ranges.moving_start_distance_m * np.array(
+            [math.cos(draw.direction_rad), math.sin(draw.direction_rad), 0.0])
+        X_WB = RigidTransform(away) @ X_WB
+    plant.SetFreeBodyPose(plant_context, body, X_WB)
+    if condition == "moving":
+        v = -draw.speed_m_per_s * np.array([math.cos(draw.direction_rad),
+                                            math.sin(draw.direction_rad), 0.0])
+        plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity(w=[0, 0, 0], v=v))
     M = body.CalcSpatialInertiaInBodyFrame(plant_context)
     body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia(
         M.get_mass() * draw.mass_scale, M.get_com(), M.get_unit_inertia()))
+    grasp.set_hand_object_friction(context, draw.friction)
     x, y = config.scene.object_xy_m
     grasp.set_hand_start(context, np.array([x, y, 0.0]) + draw.palm_offset_m, 0.0, "open")
-    simulator.get_mutable_context().SetTimeStateAndParametersFrom(context)
+    return context
+
+
+def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition="static",
+              judge_settings=JudgeSettings(), recorder=None):
+    """One trial: place the object and the hand, run the policy's episode, judge the grasp.
+    A simulation that fails (a solver error, a non-finite state) is a failed trial whose
+    record says why; it never stops the evaluation."""
+    record = {"condition": condition, "palm_offset_m": list(draw.palm_offset_m),
+              "yaw_rad": draw.yaw_rad, "mass_scale": draw.mass_scale,
+              "friction": draw.friction}
+    if condition == "moving":
+        record.update(direction_rad=draw.direction_rad, speed_m_per_s=draw.speed_m_per_s)
+    simulator.get_mutable_context().SetTimeStateAndParametersFrom(
+        trial_start(grasp, draw, condition, ranges))
     live = simulator.get_mutable_context()
     action_port = grasp.diagram.GetInputPort("action")
-    grasp.diagram.GetInputPort("external_forces").FixValue(live, [])
+    force_port = grasp.diagram.GetInputPort("external_forces")
+    force_port.FixValue(live, [])
     state_port = grasp.diagram.GetOutputPort("state")
     epsilon_port = grasp.diagram.GetOutputPort("epsilon")
     probe = GraspProbe(grasp)
     policy.reset(seed)
-    dt = config.decision_period_s
+    dt = grasp.config.decision_period_s
+    control_dt = grasp.config.controller.control_period_s
+    drive = TableDrive(grasp, live, draw, ranges.moving_start_distance_m) \
+        if condition == "moving" else None
     time_to_grasp, deepest = None, 0.0
     action_port.FixValue(live, [0.0])
     simulator.Initialize()
-    for k in range(int(round(episode_time_s / dt))):
-        if k > 0:
-            simulator.AdvanceTo(k * dt)
-            if time_to_grasp is None and epsilon_port.Eval(live)[0] > 0:
-                time_to_grasp = k * dt
-            sample = probe.sample(live, 0, "")
-            deepest = max(deepest, sample.max_object_depth_m)
-        action_port.FixValue(live, [float(policy.act(k * dt, state_port.Eval(live)))])
-    simulator.AdvanceTo(episode_time_s)
-    epsilon = float(epsilon_port.Eval(live)[0])
-    segments = int(grasp.diagram.GetOutputPort("segments_in_contact").Eval(live)[0])
-    verdict = judge_grasp(grasp, simulator, judge_settings)
-    return {"lift_success": verdict.lift_success, "shake_success": verdict.shake_success,
-            "epsilon_at_end": epsilon, "time_to_grasp_s": time_to_grasp,
-            "segments_in_contact": segments, "deepest_penetration_m": deepest,
-            "palm_offset_m": list(draw.palm_offset_m), "yaw_rad": draw.yaw_rad,
-            "mass_scale": draw.mass_scale, "worst_shift_m": verdict.worst_shift_m,
-            "worst_turn_rad": verdict.worst_turn_rad}
+    if recorder is not None:
+        recorder.start()
+    steps = int(round(ranges.episode_time_s / dt))
+    try:
+        for k in range(steps + 1):
+            if k > 0:
+                t_end = k * dt
+                while live.get_time() < t_end - 1e-9:
+                    if drive is not None:
+                        force_port.FixValue(live, drive.forces(live))
+                        simulator.AdvanceTo(min(t_end, live.get_time() + control_dt))
+                    else:
+                        simulator.AdvanceTo(t_end)
+                if time_to_grasp is None and epsilon_port.Eval(live)[0] > 0:
+                    time_to_grasp = t_end
+                deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)
+            if k < steps:
+                action_port.FixValue(live, [float(policy.act(k * dt, state_port.Eval(live)))])
+        record.update(epsilon_at_end=float(epsilon_port.Eval(live)[0]),
+                      segments_in_contact=int(grasp.diagram.GetOutputPort(
+                          "segments_in_contact").Eval(live)[0]))
+        verdict = judge_grasp(grasp, simulator, judge_settings)
+        record.update(lift_success=verdict.lift_success, shake_success=verdict.shake_success,
+                      worst_shift_m=verdict.worst_shift_m, worst_turn_rad=verdict.worst_turn_rad,
+                      error=None)
+    except RuntimeError as e:
+        record.update(lift_success=False, shake_success=False, error=str(e).splitlines()[0])
+        record.setdefault("epsilon_at_end", 0.0)
+        record.setdefault("segments_in_contact", 0)
+    finally:
+        force_port.FixValue(live, [])
+    record.update(time_to_grasp_s=time_to_grasp, deepest_penetration_m=deepest)
+    return record
 
 
-def evaluate(config, source, policy, trials, seed, ranges, out=print):
-    """Success rates with Wilson intervals and the per-trial records."""
-    from pydrake.common import RandomGenerator
+# --- evaluating a policy over seeded trials, in parallel when asked ------------------------
+_EVAL = {}
+
+
+def _init_eval_worker(config_yaml, source, policy):
+    from pydrake.common.yaml import yaml_load_typed
+
+    from grasp.config import GraspConfig, validate
+    from grasp.diagram import make_grasp_diagram
     from pydrake.systems.analysis import Simulator
 
-    from grasp.diagram import make_grasp_diagram
-
+    config = validate(yaml_load_typed(schema=GraspConfig, data=config_yaml,
+                                      defaults=GraspConfig()))
     grasp = make_grasp_diagram(config, source)
-    simulator = Simulator(grasp.diagram)
+    _EVAL.update(grasp=grasp, simulator=Simulator(grasp.diagram), policy=policy)
+
+
+def _trial_job(job):
+    trial, draw, seed, condition = job
+    record = run_trial(_EVAL["grasp"], _EVAL["simulator"], _EVAL["policy"], draw,
+                       _EVAL["grasp"].config.evaluation, seed, condition)
+    record["trial"] = trial
+    return record
+
+
+def trial_draws(seed, trials, ranges):
+    from pydrake.common import RandomGenerator
+
     generator = RandomGenerator(seed)
+    return [draw_trial(generator, ranges) for _ in range(trials)]
+
+
+def trial_seed(seed, trial):
+    return seed * 100003 + trial
+
+
+def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
+             out=print):
+    """Success rates with Wilson intervals and the per-trial records. Trial k's draws and
+    seed depend only on (seed, k): the result is the same with any number of workers."""
+    import multiprocessing
+    import os
+
+    from pydrake.common.yaml import yaml_dump_typed
+
+    ranges = config.evaluation
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; expected one of "
+                         f"{', '.join(CONDITIONS)}")
+    jobs = [(k, draw, trial_seed(seed, k), condition)
+            for k, draw in enumerate(trial_draws(seed, trials, ranges))]
+    if workers is None:
+        workers = ranges.workers or os.cpu_count() or 1
+    workers = max(1, min(workers, trials))
+    args = (yaml_dump_typed(config), source, policy)
     records = []
-    for trial in range(trials):
-        draw = draw_trial(generator, ranges)
-        record = run_trial(grasp, simulator, policy, draw, ranges.episode_time_s,
-                           seed * 100003 + trial)
-        record["trial"] = trial
+
+    def report(record):
         records.append(record)
-        out(f"trial {trial + 1}/{trials}: lift {'ok' if record['lift_success'] else 'no'}, "
-            f"shake {'ok' if record['shake_success'] else 'no'}")
+        note = f" ({record['error']})" if record["error"] else ""
+        out(f"  {source.name} {condition} {policy.name}: trial {len(records)}/{trials} lift "
+            f"{'ok' if record['lift_success'] else 'no'}, shake "
+            f"{'ok' if record['shake_success'] else 'no'}{note}")
+
+    if workers == 1:
+        _init_eval_worker(*args)
+        for job in jobs:
+            report(_trial_job(job))
+    else:
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        with multiprocessing.get_context(method).Pool(
+                workers, initializer=_init_eval_worker, initargs=args) as pool:
+            for record in pool.imap(_trial_job, jobs):
+                report(record)
+    return summarize(records, source.name, policy.name, condition, seed, ranges)
+
+
+def summarize(records, object_name, policy_name, condition, seed, ranges):
+    trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
-    return {"object": source.name, "policy": policy.name, "condition": "static",
+    ranges_out = {"palm_start_offset_m": list(ranges.palm_start_offset_m),
+                  "palm_across_m": ranges.palm_across_m, "palm_height_m": ranges.palm_height_m,
+                  "yaw_rad": [-math.pi, math.pi], "mass_scale": list(ranges.mass_scale),
+                  "friction": list(ranges.friction), "episode_time_s": ranges.episode_time_s}
+    if condition == "moving":
+        ranges_out.update(moving_start_distance_m=ranges.moving_start_distance_m,
+                          moving_speed_m_per_s=list(ranges.moving_speed_m_per_s))
+    return {"object": object_name, "policy": policy_name, "condition": condition,
             "trials": trials, "seed": seed,
             "lift_success_rate": lifts / trials if trials else 0.0,
             "shake_success_rate": shakes / trials if trials else 0.0,
             "lift_ci95": list(wilson_interval(lifts, trials)),
             "shake_ci95": list(wilson_interval(shakes, trials)),
-            "ranges": {"palm_start_offset_m": list(ranges.palm_start_offset_m),
-                       "palm_across_m": ranges.palm_across_m,
-                       "palm_height_m": ranges.palm_height_m, "yaw_rad": [-math.pi, math.pi],
-                       "mass_scale": list(ranges.mass_scale),
-                       "episode_time_s": ranges.episode_time_s},
-            "per_trial": records}
+            "failed_simulations": sum(1 for r in records if r.get("error")),
+            "ranges": ranges_out, "per_trial": records}

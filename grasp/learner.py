@@ -76,7 +76,7 @@ class LearnerSystem(LeafSystem):
             index, _ = self.q.index_for(state)
         else:
             index, _ = self.q.nearest(state)
-        values = self.q.values[index] if index >= 0 else self.q.q(state)
+        values = self.q.q_at(index, state) if index >= 0 else self.q.q(state)
         action = self.choose(values)
         reward = self._reward_port.Eval(context)[0] if previous_index >= 0 else None
         if self.recording:

@@ -209,8 +209,10 @@ def hand_sdf():
         "palm", PALM_SIZE_M, (0, 0, 0, 0, 0, 0), HAND_CONTACT, SKIN)}    </link>
 """)
     members.append("palm")
-    # The wrist turns the palm about the vertical (its own z axis, the palm normal).
-    joints.append(_joint("wrist_yaw", "revolute", "carriage_z", "palm", (0, 0, 1),
+    # The wrist turns the palm about the world's vertical, counter-clockwise seen from above
+    # for a positive angle (X_WP = Rz(yaw) Rx(pi), grasp/hand.py). The axis is given in the
+    # palm's frame, whose z points down: hence -z.
+    joints.append(_joint("wrist_yaw", "revolute", "carriage_z", "palm", (0, 0, -1),
                          WRIST_LIMITS_RAD, EFFORT["wrist_Nm"], 0.0))
     for digit in HAND_DIGITS:
         d = digit.name

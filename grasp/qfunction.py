@@ -158,15 +158,31 @@ class QFunction:
         self._bonus[i, rule.action] += rule.amount
         return True
 
+    def rule_bonus(self, state) -> np.ndarray:
+        """What the strategy rules add to Q(state, ·), judged at `state` itself."""
+        bonus = np.zeros(len(self.action_names))
+        for rule in self.rules:
+            if rule.holds(state):
+                bonus[rule.action] += rule.amount
+        return bonus
+
+    def q_at(self, index, state):
+        """Q(state, ·) read at stored state `index`: its learned values, with the rules judged
+        at `state` in place of the ones judged where the neighbour lies. A rule's region so has
+        a sharp edge even where the stored states are sparse (an unseen object, a new angle):
+        "near the object, prefer close" holds near the object, not near the nearest memory."""
+        return self._values[index] - self._bonus[index] + self.rule_bonus(state)
+
     def q(self, state):
-        """Q(s, ·) from the nearest stored state (the initial values when empty)."""
+        """Q(s, ·) from the nearest stored state (the initial values when empty), with the
+        strategy rules judged at s."""
         index, _ = self.nearest(state)
         if index < 0:
-            return np.full(len(self.action_names), self.initial_value)
-        return self._values[index].copy()
+            return np.full(len(self.action_names), self.initial_value) + self.rule_bonus(state)
+        return self.q_at(index, state)
 
     def greedy(self, state) -> int:
-        """The action of highest value at the nearest stored state (the first of equals)."""
+        """The action of highest value, Q(s, ·) as `q` reads it (the first of equals)."""
         return int(np.argmax(self.q(state)))
 
     def assign(self, index, action, value):

@@ -1,8 +1,9 @@
 """The grasp-quality system: Ferrari–Canny epsilon from the plant's contact results.
 
-Inputs `contact_results` (the plant's) and `object_state` (the object's q, v). It uses only the
-contacts between the hand and the target object, with each contact's friction as the plant
-combines it and the torque scale L of the object's geometry (its largest distance from its
+Inputs `contact_results` (the plant's), `object_state` (the object's q, v) and `geometry_query`
+(the scene graph's, for the friction in the context: evaluation draws it per trial). It uses
+only the contacts between the hand and the target object, with each contact's friction as the
+plant combines it and the torque scale L of the object's geometry (its largest distance from its
 centre of mass to its surface). Outputs:
 - `epsilon`: the quality, 0 when not force closure;
 - `segments_in_contact`: how many of the 15 phalanges touch the object;
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from grasp import contacts, hand
@@ -42,8 +44,6 @@ class GraspQualitySystem(LeafSystem):
         self.set_name("grasp_quality")
         self._plant = plant
         self._hand_bodies = contacts.hand_body_map(plant, hand_instance)
-        self._inspector = scene_graph.model_inspector()
-        self._friction = contacts.FrictionTable(self._inspector)
         self._object_name = object_body.name()
         self._p_BoBcm_B = np.asarray(object_body.default_com(), dtype=float)
         self._length = float(length_m)
@@ -51,6 +51,8 @@ class GraspQualitySystem(LeafSystem):
         self._contact_port = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate())
         self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self._query_port = self.DeclareAbstractInputPort("geometry_query",
+                                                         AbstractValue.Make(QueryObject()))
         self._reading = self.DeclareCacheEntry(
             "grasp quality", ValueProducer(allocate=lambda: AbstractValue.Make(QualityReading()),
                                            calc=self._calc_reading),
@@ -72,9 +74,11 @@ class GraspQualitySystem(LeafSystem):
         _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
         epsilon = 0.0
         if on_object:
+            inspector = self._query_port.Eval(context).inspector()
             epsilon = ferrari_canny(
                 np.array([c.p_WC for c in on_object]), np.array([c.nhat_W for c in on_object]),
-                p_WOcm, np.array([self._friction.mu(c.hand_geometry, c.other_geometry)
+                p_WOcm, np.array([contacts.combined_friction(inspector, c.hand_geometry,
+                                                             c.other_geometry)
                                   for c in on_object]),
                 edges=self._edges, length=self._length)
         abstract_value.set_value(QualityReading(

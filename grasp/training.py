@@ -187,7 +187,7 @@ def apply_episode(q: QFunction, result: EpisodeResult, settings: LearningSetting
     for state, action, reward in result.decisions:
         index, _ = q.index_for(state)
         if previous is not None:
-            target = reward + settings.discount * q.values[index, action]
+            target = reward + settings.discount * q.q_at(index, state)[action]
             q.update(previous[0], previous[1], target, settings.learning_rate)
         previous = (index, action)
     if previous is not None:

@@ -138,3 +138,18 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
         plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WO, p_WBo))
         state = grasp.diagram.GetOutputPort("state").Eval(context)
         np.testing.assert_allclose(state[6:9], [tilt, 0.0, 1.0 - np.pi / 2], atol=1e-9)
+
+
+@pytest.mark.parametrize("wrist", [0.0, -0.7, 0.7, 2.5])
+def test_the_palm_frame_formula_is_the_model_at_any_wrist_angle(config, wrist):
+    # Every law and the state compute the palm's pose as hand.palm_pose; the SDF must agree.
+    grasp = make_grasp_diagram(config)
+    context = grasp.diagram.CreateDefaultContext()
+    grasp.set_hand_start(context, np.array([0.1, 0.2, 0.3]), wrist, "open")
+    pc = grasp.plant_context(context)
+    X_WP = grasp.plant.EvalBodyPoseInWorld(pc, grasp.plant.GetBodyByName("palm"))
+    q = grasp.plant.GetPositions(pc, grasp.hand_instance)
+    np.testing.assert_allclose(X_WP.GetAsMatrix4(), hand.palm_pose(q[:4]).GetAsMatrix4(),
+                               atol=1e-8)  # the SDF writes π to 9 digits
+    # Counter-clockwise from above for a positive angle: x_P turns from +x_W toward +y_W.
+    assert np.sign(X_WP.rotation().matrix()[1, 0]) == np.sign(np.sin(wrist))

@@ -90,6 +90,22 @@ def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
     assert added and q.values[k, action_index("close")] == 2.0
 
 
+def test_a_rule_is_judged_at_the_state_queried_not_at_its_stored_neighbour():
+    q = make_qfunction(load_config())
+    stored = np.zeros(29)
+    stored[2] = 0.10  # p_PO_z
+    i, _ = q.index_for(stored)
+    q.assign(i, action_index("open"), 1.0)
+    q.inject(parse_rule("p_PO_z < 0.06", "close", 2.0))
+    near = stored.copy()
+    near[2] = 0.05  # 5 scale units away: the stored state above stands for it
+    assert q.nearest(near)[0] == i
+    assert q.greedy(stored) == action_index("open")
+    assert q.greedy(near) == action_index("close")
+    np.testing.assert_allclose(q.q(near)[[action_index("open"), action_index("close")]],
+                               [1.0, 2.0])
+
+
 def test_bad_rules_are_refused_with_the_name():
     with pytest.raises(StrategyError, match="unknown state variable 'height'"):
         parse_rule("height < 0.1", "close", 1.0)
