@@ -9,6 +9,7 @@ diagram's own systems cost. The grasp quality is timed on random force-closure g
 a plain full-hull evaluation of the same wrenches, in the same run.
 """
 
+import copy
 import json
 import platform
 import statistics
@@ -27,7 +28,7 @@ from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
 from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts
 from grasp.atomic import write_atomically
-from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence
+from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence, run_sequence
 
 PAPER_FRAMES_PER_S = 250.0  # the paper's simulator, on average
 
@@ -221,6 +222,28 @@ def bench_learner(out=print, episodes=32):
         f"(tables from {len(real)} real training states and jittered copies, queried with "
         f"{len(queries)} states of later episodes; the paper: 2.9 ms at 10k)")
     return report
+
+
+def time_held_grasp_quality(config, name, repeats=50) -> float:
+    """Milliseconds to compute the grasp quality of the scripted grasp held on `name`, from
+    the plant's contact results (contact reading, friction and the hull), median of repeats."""
+    from pydrake.common.value import AbstractValue
+
+    from grasp.quality_system import QualityReading
+
+    config = copy.deepcopy(config)
+    config.scene.object = name
+    grasp = make_grasp_diagram(config, resolve_object(name))
+    simulator = Simulator(grasp.diagram)
+    run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP), simulator=simulator)
+    quality_context = grasp.quality.GetMyContextFromRoot(simulator.get_context())
+    value = AbstractValue.Make(QualityReading())
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        grasp.quality._calc_reading(quality_context, value)
+        times.append(time.perf_counter() - start)
+    return 1000 * float(np.median(times))
 
 
 def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_path=None,

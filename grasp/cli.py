@@ -1,4 +1,4 @@
-"""The `grasp` command: simulate, train, eval, bench and demo.
+"""The `grasp` command: simulate, train, eval, bench, demo and report.
 
 Every error in what the user gave (a file, a name, a value) ends with one line on stderr that
 names it, and exit status 2; no output file is left half-written.
@@ -11,10 +11,10 @@ import sys
 from grasp.config import ConfigError, load_config
 from grasp.objects import ObjectModelError, resolve_object
 from grasp.qfunction import PolicyFileError
+from grasp.report import ReportError
 from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
 
-
-USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError)
+USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError, ReportError)
 
 
 def _simulate(args):
@@ -110,6 +110,13 @@ def _demo(args):
     return 0
 
 
+def _report(args):
+    from grasp.report import write_report
+
+    print(f"wrote {write_report(args.run_dir)}")
+    return 0
+
+
 def make_parser():
     parser = argparse.ArgumentParser(prog="grasp", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -174,12 +181,23 @@ def make_parser():
     evaluation.add_argument("--config", default=None)
     evaluation.set_defaults(run=_eval)
 
-    demo = sub.add_parser("demo", help="the main job on built-in defaults",
-                          description="Runs the scripted grasp on box, mug and banana and "
-                                      "writes an HTML report with a recording of each.")
+    demo = sub.add_parser(
+        "demo", help="the main job on built-in defaults",
+        description="Trains on the box from the initiation set, freezes the policy, evaluates "
+                    "it and the scripted and random baselines on box, mug and banana (static "
+                    "and moving), records a trial on each object and writes DIR/index.html, "
+                    "DIR/policy.npz and the results under DIR.")
     demo.add_argument("--out", default="reports/demo")
-    demo.add_argument("--config", default=None)
+    demo.add_argument("--config", default=None,
+                      help="YAML over the committed defaults (sections learner, demo, ...)")
     demo.set_defaults(run=_demo)
+
+    report = sub.add_parser("report", help="rebuild the HTML report of a run directory",
+                            description="Rebuilds RUN_DIR/index.html from the files grasp "
+                                        "demo wrote there (summary.json, episodes.jsonl, "
+                                        "config.yaml, the recordings).")
+    report.add_argument("run_dir")
+    report.set_defaults(run=_report)
     return parser
 
 

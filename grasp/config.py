@@ -172,6 +172,18 @@ class EvaluationConfig:
 
 
 @dataclass
+class DemoConfig:
+    """`grasp demo`: train on one object, then evaluate the frozen policy and the baselines."""
+
+    train_object: str = "box"
+    objects: list[str] = field(default_factory=lambda: ["box", "mug", "banana"])
+    conditions: list[str] = field(default_factory=lambda: ["static", "moving"])
+    trials: int = 20  # per object and condition, the learned policy
+    baseline_trials: int = 20  # the same, scripted and random
+    seed: int = 1
+
+
+@dataclass
 class GraspConfig:
     plant: MultibodyPlantConfig = field(default_factory=_default_plant)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -179,6 +191,7 @@ class GraspConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    demo: DemoConfig = field(default_factory=DemoConfig)
     # The learner chooses one basis action per decision step; rewards and quality are
     # evaluated at the same rate.
     decision_period_s: float = 0.1
@@ -220,6 +233,7 @@ def validate(config: GraspConfig) -> GraspConfig:
                           f"{r.friction_pyramid_edges}")
     _validate_learner(config)
     _validate_evaluation(config.evaluation)
+    _validate_demo(config.demo)
     s = config.scene
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
@@ -286,6 +300,20 @@ def _validate_evaluation(e: EvaluationConfig):
                               f"{f' < {top:g}' if math.isfinite(top) else ''}, got {pair}")
     if e.workers < 0:
         raise ConfigError(f"evaluation.workers must be at least 0, got {e.workers}")
+
+
+def _validate_demo(d: DemoConfig):
+    for name in ("trials", "baseline_trials"):
+        if getattr(d, name) < 1:
+            raise ConfigError(f"demo.{name} must be at least 1, got {getattr(d, name)}")
+    if not d.objects:
+        raise ConfigError("demo.objects is empty")
+    for condition in d.conditions:
+        if condition not in ("static", "moving"):
+            raise ConfigError(f"demo.conditions: unknown condition {condition!r}; expected "
+                              "static or moving")
+    if d.seed < 0:
+        raise ConfigError(f"demo.seed must be at least 0, got {d.seed}")
 
 
 def load_config(path=None) -> GraspConfig:

@@ -1,72 +1,205 @@
-"""`grasp demo`: the scripted grasp on the box, the mug and the banana, recorded and reported.
+"""`grasp demo`: train on the box, freeze, evaluate on box, mug and banana, write the report.
 
-It writes DIR/<object>.html (a meshcat recording each) and DIR/index.html (what happened to
-each object, with the recordings embedded). The learner's training and evaluation join this
-job when they exist; until then the demo shows the diagram, its basis actions and the grasp
-judge at work.
+Steps, all into DIR (default reports/demo):
+1. training on the box from the initiation set (grasp.training.train): DIR/policy.npz,
+   DIR/episodes.jsonl, DIR/config.yaml;
+2. the frozen greedy policy, the scripted and the random baselines, each on every object and
+   condition of `demo` in the config, the same seeded trials for all: DIR/eval/*.json;
+3. a meshcat recording of trial 0 of the learned policy on each object (static), with the
+   grasp quality of each decision: DIR/<object>.html;
+4. timings measured in this run: DIR/summary.json; then the page: DIR/index.html
+   (grasp.report, which `grasp report DIR` reruns from these files alone).
 """
 
-import html
+import json
+import os
+import platform
 import time
 from pathlib import Path
 
+import numpy as np
+
 from grasp.atomic import write_atomically
 from grasp.config import load_config
-from grasp.diagram import make_grasp_diagram
-from grasp.objects import SHIPPED_OBJECTS, resolve_object
-from grasp.recording import make_meshcat, recorder_for
-from grasp.simulate import (SCRIPTED_GRASP, describe, held_grasp_summary, parse_action_sequence,
-                            run_sequence)
+from grasp.evaluation import GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate, run_trial, \
+    trial_draws, trial_seed
+from grasp.objects import resolve_object
+from grasp.qfunction import QFunction
+from grasp.report import read_episodes, write_report
+from grasp.training import train
+
+# Issue targets for the learned policy (lift, shake), by object/condition: printed beside
+# the results, never used to change them.
+TARGETS = {"box/static": {"lift": 0.95, "shake": 0.90},
+           "mug/static": {"lift": 0.95, "shake": 0.90},
+           "banana/static": {"lift": 0.90, "shake": 0.80},
+           "box/moving": {"lift": 0.80}, "mug/moving": {"lift": 0.80},
+           "banana/moving": {"lift": 0.80}}
 
 
-def run_demo(out_dir, config_path=None, objects=SHIPPED_OBJECTS, sequence=SCRIPTED_GRASP,
-             out=print):
+def run_demo(out_dir, config_path=None, out=print):
+    started = time.perf_counter()
     out_dir = Path(out_dir)
-    steps = parse_action_sequence(sequence)
-    rows = []
-    for name in objects:
-        config = load_config(config_path)
+    config = load_config(config_path)
+    demo = config.demo
+    for name in demo.objects:
+        resolve_object(name)  # a bad name stops here, before any work
+    config.scene.object = demo.train_object
+    out(f"[1/4] training on {demo.train_object}: value iteration depth "
+        f"{config.learner.value_iteration_depth} from {len(config.learner.initiation_set)} "
+        f"starts, then {config.learner.episodes} episodes")
+    t0 = time.perf_counter()
+    q = train(config, out_dir, progress=lambda line: out(f"  {line}"))
+    training_s = time.perf_counter() - t0
+    q = QFunction.load(out_dir / "policy.npz")  # frozen: what a user would load
+    learned = GreedyPolicy(q, name="learned")
+    policies = [learned, ScriptedPolicy(), RandomPolicy()]
+
+    out(f"[2/4] evaluating {', '.join(p.name for p in policies)} on "
+        f"{', '.join(demo.objects)} ({', '.join(demo.conditions)}), seed {demo.seed}")
+    t0 = time.perf_counter()
+    evaluations = []
+    (out_dir / "eval").mkdir(parents=True, exist_ok=True)
+    for name in demo.objects:
         config.scene.object = name
         source = resolve_object(name)
-        meshcat = make_meshcat()
-        grasp = make_grasp_diagram(config, source, meshcat=meshcat)
-        recorder = recorder_for(grasp)
-        start = time.perf_counter()
-        result = run_sequence(grasp, steps, recorder=recorder)
-        recording = f"{name}.html"
-        recorder.stop_and_export(out_dir / recording)
-        summary = held_grasp_summary(result)
-        out(f"[{name}] {time.perf_counter() - start:.1f} s")
-        out(describe(result))
-        rows.append((name, recording, summary))
-    write_atomically(out_dir / "index.html", _index_html(rows, sequence))
-    out(f"wrote {out_dir / 'index.html'}")
-    return rows
+        for condition in demo.conditions:
+            for policy in policies:
+                trials = demo.trials if policy is learned else demo.baseline_trials
+                result = evaluate(config, source, policy, trials, demo.seed, condition,
+                                  out=lambda line: None)
+                write_atomically(out_dir / "eval" / f"{policy.name}_{name}_{condition}.json",
+                                 json.dumps(result, indent=1) + "\n")
+                evaluations.append(result)
+                out(f"  {name:7s} {condition:7s} {policy.name:9s} lift "
+                    f"{result['lift_success_rate']:4.0%}  shake "
+                    f"{result['shake_success_rate']:4.0%}  ({trials} trials, "
+                    f"{time.perf_counter() - t0:.0f} s)")
+    evaluation_s = time.perf_counter() - t0
+
+    out("[3/4] recording a trial of the learned policy on each object")
+    recordings, quality_trace, steps_per_s = [], None, []
+    for name in demo.objects:
+        config.scene.object = name
+        record, trace, rate = record_trial(config, name, learned, demo.seed,
+                                           out_dir / f"{name}.html")
+        recordings.append(dict(record, object=name, condition="static", file=f"{name}.html",
+                               trial=0))
+        steps_per_s.append(rate)
+        if quality_trace is None or (name == demo.train_object):
+            quality_trace = trace
+
+    out("[4/4] timing and the report")
+    episodes = read_episodes(out_dir / "episodes.jsonl")
+    timing = {"episode_wall_s": float(np.mean([e["wall_s"] for e in episodes]))
+              if episodes else 0.0,
+              "steps_per_s": float(np.median(steps_per_s)),
+              "policy_states": len(q), "policy_query_ms": time_policy_query(q, episodes),
+              "quality_ms": time_quality(config, demo.train_object),
+              "training_s": training_s, "evaluation_s": evaluation_s,
+              "machine": f"{platform.processor() or platform.machine()}, "
+                         f"{os.cpu_count()} cores"}
+    summary = {"headline": headline(evaluations, q, episodes), "evaluations":
+               [{k: v for k, v in e.items() if k != "per_trial"} for e in evaluations],
+               "targets": TARGETS, "recordings": recordings, "quality_trace": quality_trace,
+               "timing": timing, "notes": notes(evaluations)}
+    write_atomically(out_dir / "summary.json", json.dumps(summary, indent=1) + "\n")
+    page = write_report(out_dir)
+    out(f"wrote {page} and {out_dir / 'policy.npz'} in {time.perf_counter() - started:.0f} s")
+    return summary
 
 
-def _index_html(rows, sequence):
-    table = "\n".join(
-        f"<tr><td>{html.escape(name)}</td><td>{'held' if s['held'] else 'not held'}</td>"
-        f"<td>{100 * s['clearance_m']:.1f}</td><td>{1000 * s['slip_m']:.1f}</td>"
-        f"<td>{', '.join(s['digits']) or '-'}</td><td>{1000 * s['max_object_depth_m']:.2f}</td>"
-        f"<td>{1000 * s['max_table_depth_m']:.2f}</td>"
-        f"<td><a href='{recording}'>{recording}</a></td></tr>"
-        for name, recording, s in rows)
-    frames = "\n".join(
-        f"<h2>{html.escape(name)}</h2><iframe src='{recording}' width='900' height='560'>"
-        "</iframe>" for name, recording, _ in rows)
-    return f"""<!DOCTYPE html>
-<html><head><meta charset="utf-8"><title>grasp demo</title>
-<style>body{{font-family:sans-serif;margin:2em}}td,th{{padding:4px 10px;text-align:left}}
-iframe{{border:1px solid #ccc}}</style></head>
-<body><h1>grasp demo: the scripted grasp</h1>
-<p>Actions: <code>{html.escape(sequence)}</code>. Held means: during the final hold the object
-stays more than 5 cm above the table, touched by the thumb and at least one other digit.</p>
-<table><tr><th>object</th><th>result</th><th>lowest clearance in hold (cm)</th>
-<th>slip in the palm during hold (mm)</th><th>digits on it through the hold</th>
-<th>deepest into object (mm)</th><th>deepest into table (mm)</th><th>recording</th></tr>
-{table}
-</table>
-{frames}
-</body></html>
-"""
+def record_trial(config, name, policy, seed, html_path):
+    """Trial 0 of the evaluation seed, recorded; returns its record, the epsilon at each
+    decision of the episode, and the plant steps per second it ran at."""
+    from pydrake.systems.analysis import Simulator
+
+    from grasp.diagram import make_grasp_diagram
+    from grasp.recording import make_meshcat, recorder_for
+
+    grasp = make_grasp_diagram(config, resolve_object(name), meshcat=make_meshcat())
+    simulator = Simulator(grasp.diagram)
+    recorder = recorder_for(grasp)
+    (draw,) = trial_draws(seed, 1, config.evaluation)
+    epsilon_port = grasp.diagram.GetOutputPort("epsilon")
+    times, epsilon = [], []
+
+    class Traced:
+        name = policy.name
+
+        def reset(self, s):
+            policy.reset(s)
+
+        def act(self, time_s, state):
+            times.append(time_s)
+            epsilon.append(float(epsilon_port.Eval(simulator.get_context())[0]))
+            return policy.act(time_s, state)
+
+    start = time.perf_counter()
+    record = run_trial(grasp, simulator, Traced(), draw, config.evaluation,
+                       trial_seed(seed, 0), "static", recorder=recorder)
+    wall = time.perf_counter() - start
+    recorder.stop_and_export(html_path)
+    sim_time = simulator.get_context().get_time()
+    rate = sim_time / config.plant.time_step / wall
+    keep = ("lift_success", "shake_success", "epsilon_at_end", "time_to_grasp_s",
+            "segments_in_contact", "yaw_rad", "friction", "mass_scale")
+    return ({k: record[k] for k in keep}, {"object": name, "times_s": times,
+                                           "epsilon": epsilon}, rate)
+
+
+def time_policy_query(q, episodes, repeats=200):
+    """Milliseconds per greedy query of the frozen policy, at stored states jittered off."""
+    if len(q) == 0:
+        return 0.0
+    generator = np.random.default_rng(0)
+    states = q.states[generator.integers(0, len(q), repeats)]
+    states = states + generator.normal(0.0, 0.5, states.shape) * q.scales
+    start = time.perf_counter()
+    for s in states:
+        q.greedy(s)
+    return 1000 * (time.perf_counter() - start) / repeats
+
+
+def time_quality(config, name):
+    """Milliseconds per grasp-quality computation of the scripted grasp held on `name`."""
+    from grasp.bench import time_held_grasp_quality
+
+    return time_held_grasp_quality(config, name)
+
+
+def headline(evaluations, q, episodes):
+    by = {(e["policy"], e["object"], e["condition"]): e for e in evaluations}
+    parts = []
+    for (policy, obj, condition), e in by.items():
+        if policy == "learned":
+            parts.append(f"{obj} {condition}: lift {e['lift_success_rate']:.0%}, shake "
+                         f"{e['shake_success_rate']:.0%}")
+    grasps = sum(bool(e["grasped"]) for e in episodes)
+    return (f"Trained on the box for {len(episodes)} episodes ({grasps} ending in a grasp), "
+            f"{len(q)} states stored; the frozen policy: " + "; ".join(parts) + ".")
+
+
+def notes(evaluations):
+    """Plain statements of the targets missed and where the learned policy trails a baseline
+    beyond the intervals."""
+    by = {(e["policy"], e["object"], e["condition"]): e for e in evaluations}
+    out = []
+    for (policy, obj, condition), e in by.items():
+        if policy != "learned":
+            continue
+        target = TARGETS.get(f"{obj}/{condition}")
+        if target:
+            for key in ("lift", "shake"):
+                if key in target and e[f"{key}_success_rate"] < target[key]:
+                    out.append(f"Target missed: {key} success of the learned policy on the "
+                               f"{obj} ({condition}) is {e[f'{key}_success_rate']:.0%}, the "
+                               f"target {target[key]:.0%}.")
+        scripted = by.get(("scripted", obj, condition))
+        if scripted:
+            for key in ("lift", "shake"):
+                if e[f"{key}_ci95"][1] < scripted[f"{key}_success_rate"]:
+                    out.append(f"Below the scripted baseline: {key} on the {obj} ({condition})"
+                               f", {e[f'{key}_success_rate']:.0%} against "
+                               f"{scripted[f'{key}_success_rate']:.0%}.")
+    return out

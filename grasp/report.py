@@ -160,7 +160,14 @@ def _ranges_text(ranges):
 
 def write_report(run_dir) -> Path:
     """Builds DIR/index.html (and its two SVG images) from the files in DIR."""
-    run = Path(run_dir)
+    try:
+        return _write_report(Path(run_dir))
+    except (KeyError, TypeError) as e:
+        raise ReportError(f"{Path(run_dir) / 'summary.json'}: not the summary grasp demo "
+                          f"writes (missing or malformed field {e})") from None
+
+
+def _write_report(run: Path) -> Path:
     if not run.is_dir():
         raise ReportError(f"{run}: no such run directory")
     summary = _read_json(run / "summary.json")

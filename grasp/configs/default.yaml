@@ -104,3 +104,14 @@ scene:
   wrist_start_rad: 0.0
   start_posture: open
   hand_gravity: false
+learner:
+  # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
+  # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
+  # close once the palm has come to rest on it with the grasp centre over it, and keep closing.
+  # Training on the box then refines the values around them.
+  strategies:
+    - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 3.0}
+    - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 3.0}
+    - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 2.0}
+    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.005 and p_PO_x < 0.025 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 4.0}
+    - {where: "q_index_2 >= 0.2", prefer: close, by: 6.0}
