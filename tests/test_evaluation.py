@@ -44,8 +44,10 @@ def test_eval_command_writes_its_schema(tmp_path, capsys):
 
     from grasp.cli import main
     out = tmp_path / "eval.json"
+    grippy = tmp_path / "grippy.yaml"  # the box slips from the script at μ near 0.5
+    grippy.write_text("evaluation: {friction: [0.85, 1.0]}\n")
     assert main(["eval", "--policy", "scripted", "--object", "box", "--trials", "2",
-                 "--seed", "3", "--json", str(out)]) == 0
+                 "--seed", "3", "--json", str(out), "--config", str(grippy)]) == 0
     result = json.loads(out.read_text())
     for key in ("object", "trials", "seed", "lift_success_rate", "shake_success_rate",
                 "lift_ci95", "shake_ci95", "per_trial", "ranges"):
@@ -58,7 +60,8 @@ def test_eval_command_writes_its_schema(tmp_path, capsys):
     assert result["lift_success_rate"] == 1.0  # the script grasps the box
     # One seed, one result.
     again = tmp_path / "again.json"
-    main(["eval", "--policy", "scripted", "--trials", "2", "--seed", "3", "--json", str(again)])
+    main(["eval", "--policy", "scripted", "--trials", "2", "--seed", "3", "--json", str(again),
+          "--config", str(grippy)])
     assert json.loads(again.read_text())["per_trial"] == result["per_trial"]
 
 
@@ -90,3 +93,83 @@ def test_eval_takes_a_policy_file_and_an_sdf_path(tmp_path, capsys):
     bad.write_bytes(b"not a policy")
     assert main(["eval", "--policy", str(bad), "--trials", "1"]) == 2
     assert "not a readable policy file" in capsys.readouterr().err
+
+
+def test_a_trial_sets_the_drawn_friction_and_mass():
+    from grasp.evaluation import TrialDraw, trial_start
+    config = load_config()
+    grasp = make_grasp_diagram(config)
+    for mu in (0.5, 0.77, 1.0):
+        draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.14), yaw_rad=0.3, mass_scale=1.4,
+                         friction=mu)
+        context = trial_start(grasp, draw, "static", config.evaluation)
+        assert grasp.hand_object_friction(context) == pytest.approx(mu, abs=1e-12)
+        # Worked by hand: skin 1.0 and object b combine to 2b/(1 + b) = mu.
+        b = mu / (2 - mu)
+        inspector = grasp.scene_graph.get_query_output_port().Eval(
+            grasp.scene_graph.GetMyContextFromRoot(context)).inspector()
+        object_mu = inspector.GetProximityProperties(grasp.object_geometries()[0]).GetProperty(
+            "material", "coulomb_friction").dynamic_friction()
+        assert object_mu == pytest.approx(b, abs=1e-12)
+        assert grasp.object_body.get_mass(grasp.plant_context(context)) == pytest.approx(
+            0.15 * 1.4)
+    # The default context keeps the model's friction (0.8 on 1.0 skin: 2·0.8/1.8).
+    assert grasp.hand_object_friction(grasp.diagram.CreateDefaultContext()) == pytest.approx(
+        1.6 / 1.8)
+
+
+def test_the_moving_condition_carries_the_object_toward_the_hand():
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+
+    from grasp.evaluation import TableDrive, TrialDraw, trial_start
+    from grasp.state import object_motion
+    config = load_config()
+    grasp = make_grasp_diagram(config)
+    simulator = Simulator(grasp.diagram)
+    draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.2), yaw_rad=0.0, mass_scale=1.0, friction=0.9,
+                     direction_rad=np.pi / 2, speed_m_per_s=0.2)  # starts at +y, moves to -y
+    context = simulator.get_mutable_context()
+    context.SetTimeStateAndParametersFrom(trial_start(grasp, draw, "moving",
+                                                      config.evaluation))
+    grasp.diagram.GetInputPort("action").FixValue(context, [0.0])  # hold, high above
+    force_port = grasp.diagram.GetInputPort("external_forces")
+    drive = TableDrive(grasp, context, draw, config.evaluation.moving_start_distance_m)
+    simulator.Initialize()
+
+    def com():
+        return object_motion(grasp.diagram.GetOutputPort("object_state").Eval(context),
+                             grasp.object_body.default_com())
+
+    _, p0, _ = com()
+    assert p0[1] == pytest.approx(0.08, abs=1e-3) and abs(p0[0]) < 1e-3
+    while context.get_time() < 0.3 - 1e-9:
+        force_port.FixValue(context, drive.forces(context))
+        simulator.AdvanceTo(context.get_time() + 0.02)
+    R, p, v = com()
+    assert v[1] == pytest.approx(-0.2, abs=0.02) and abs(v[0]) < 0.01
+    assert p[1] == pytest.approx(0.08 - 0.2 * 0.3, abs=0.01)
+    assert R.matrix()[2, 2] > 0.999, "it slides upright, it does not tip"
+    # Past twice the start distance the drive lets go, and friction stops it.
+    while context.get_time() < 1.3 - 1e-9:
+        force_port.FixValue(context, drive.forces(context))
+        simulator.AdvanceTo(context.get_time() + 0.02)
+    assert not drive.driving
+    assert np.linalg.norm(com()[2][:2]) < 0.01
+
+
+def test_parallel_trials_give_the_serial_records_and_the_moving_schema():
+    from grasp.evaluation import ScriptedPolicy, evaluate
+    from grasp.objects import resolve_object
+    config = load_config()
+    config.evaluation.episode_time_s = 2.5
+    serial = evaluate(config, resolve_object("box"), ScriptedPolicy(), 2, 5, "moving",
+                      workers=1, out=lambda line: None)
+    parallel = evaluate(config, resolve_object("box"), ScriptedPolicy(), 2, 5, "moving",
+                        workers=2, out=lambda line: None)
+    assert serial["per_trial"] == parallel["per_trial"]
+    assert serial["condition"] == "moving"
+    assert serial["ranges"]["moving_speed_m_per_s"] == [0.1, 0.3]
+    for record in serial["per_trial"]:
+        assert 0.1 <= record["speed_m_per_s"] <= 0.3 and 0.5 <= record["friction"] <= 1.0
+        assert record["error"] is None

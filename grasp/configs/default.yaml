@@ -108,10 +108,13 @@ learner:
   # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
   # close once the palm has come to rest on it with the grasp centre over it, and keep closing.
-  # Training on the box then refines the values around them.
+  # The amounts outweigh what training on the box learns (Rq = 1000 epsilon reaches 100-200):
+  # with amounts of 2-6 the 40 box episodes overrode them where exploration had been rewarded
+  # and the frozen policy's box lift fell from 70% to 25% (seed 1). So the strategies decide,
+  # and training orders the actions only where no rule speaks.
   strategies:
-    - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 3.0}
-    - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 3.0}
-    - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 2.0}
-    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.005 and p_PO_x < 0.025 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 4.0}
-    - {where: "q_index_2 >= 0.2", prefer: close, by: 6.0}
+    - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 300.0}
+    - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 300.0}
+    - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 200.0}
+    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.005 and p_PO_x < 0.025 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 400.0}
+    - {where: "q_index_2 >= 0.2", prefer: close, by: 600.0}

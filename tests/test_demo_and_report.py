@@ -1,0 +1,150 @@
+"""grasp demo end to end on a small config, grasp report, and the page in a real browser."""
+
+import json
+import re
+import shutil
+import struct
+import subprocess
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grasp.cli import main
+
+SMALL_DEMO = """
+learner:
+  episodes: 2
+  episodes_per_round: 2
+  value_iteration_depth: 0
+  episode_time_s: 1.5
+  initiation_set:
+    - {palm_offset_m: [0.0, 0.0, 0.14]}
+evaluation:
+  episode_time_s: 2.5
+demo:
+  objects: [box]
+  conditions: [static, moving]
+  trials: 2
+  baseline_trials: 1
+"""
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("demo")
+    config = root / "small.yaml"
+    config.write_text(SMALL_DEMO)
+    out = root / "run"
+    assert main(["demo", "--out", str(out), "--config", str(config)]) == 0
+    return out
+
+
+def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
+    for name in ("index.html", "policy.npz", "episodes.jsonl", "config.yaml", "summary.json",
+                 "box.html", "learning_curve.svg", "quality.svg"):
+        assert (demo_dir / name).is_file(), name
+    from grasp.qfunction import QFunction
+    q = QFunction.load(demo_dir / "policy.npz")
+    assert len(q) > 0 and q.metadata["training"]["episodes_done"] == 2
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    seen = {(e["policy"], e["condition"]) for e in summary["evaluations"]}
+    assert seen == {(p, c) for p in ("learned", "scripted", "random")
+                    for c in ("static", "moving")}
+    for e in summary["evaluations"]:
+        assert e["trials"] == (2 if e["policy"] == "learned" else 1)
+        saved = json.loads((demo_dir / "eval" / f"{e['policy']}_box_{e['condition']}.json")
+                           .read_text())
+        assert len(saved["per_trial"]) == e["trials"]
+    assert summary["timing"]["steps_per_s"] > 0 and summary["timing"]["quality_ms"] > 0
+    assert len(summary["quality_trace"]["epsilon"]) == 25  # one per decision of 2.5 s
+    page = (demo_dir / "index.html").read_text()
+    assert "<table>" in page and "box.html" in page and "learning_curve.svg" in page
+    for html_file in (demo_dir / "index.html", demo_dir / "box.html"):
+        text = html_file.read_text()
+        # Opens offline: no script, style or frame is fetched from anywhere.
+        assert not re.search(r"""<(script|link|iframe|img)[^>]+(src|href)=["']?(https?:)?//""",
+                             text), html_file
+
+
+def test_report_rebuilds_the_page_from_the_run_directory(demo_dir, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(demo_dir, copy)
+    (copy / "index.html").unlink()
+    (copy / "learning_curve.svg").unlink()
+    assert main(["report", str(copy)]) == 0
+    assert (copy / "index.html").read_text() == (demo_dir / "index.html").read_text()
+    assert (copy / "learning_curve.svg").read_text().startswith("<svg")
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    assert "no such run directory" in capsys.readouterr().err
+    (copy / "summary.json").write_text("{}")
+    assert main(["report", str(copy)]) == 2
+    assert "summary.json" in capsys.readouterr().err
+
+
+def _png_pixels(path: Path) -> np.ndarray:
+    """RGB(A) pixels of a PNG (8-bit, non-interlaced), decoded with zlib alone."""
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, header = 8, b"", None
+    while pos < len(data):
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        chunk = data[pos + 8:pos + 8 + length]
+        if kind == b"IHDR":
+            header = struct.unpack(">IIBBBBB", chunk)
+        elif kind == b"IDAT":
+            idat += chunk
+        pos += 12 + length
+    width, height, depth, colour, _, _, interlace = header
+    assert depth == 8 and interlace == 0
+    channels = {2: 3, 6: 4}[colour]
+    raw = zlib.decompress(idat)
+    stride = width * channels
+    out = np.zeros((height, stride), dtype=np.int32)
+    previous = np.zeros(stride, dtype=np.int32)
+    for row in range(height):
+        start = row * (stride + 1)
+        kind, line = raw[start], np.frombuffer(raw[start + 1:start + 1 + stride],
+                                                dtype=np.uint8).astype(np.int32)
+        current = np.zeros(stride, dtype=np.int32)
+        for i in range(stride):
+            a = current[i - channels] if i >= channels else 0
+            b = previous[i]
+            c = previous[i - channels] if i >= channels else 0
+            if kind == 0:
+                predictor = 0
+            elif kind == 1:
+                predictor = a
+            elif kind == 2:
+                predictor = b
+            elif kind == 3:
+                predictor = (a + b) // 2
+            else:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                predictor = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
+            current[i] = (line[i] + predictor) & 0xFF
+        out[row], previous = current, current
+    return out.reshape(height, width, channels)[:, :, :3]
+
+
+BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(BROWSER is None, reason="no Chromium installed (Debian: chromium)")
+def test_the_page_loads_and_the_animation_draws_in_a_browser(demo_dir, tmp_path):
+    flags = [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+             "--allow-file-access-from-files", "--virtual-time-budget=8000"]
+    dom = subprocess.run(flags + ["--dump-dom", (demo_dir / "index.html").as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    assert "lift success" in dom and "<iframe" in dom
+    shot = tmp_path / "box.png"
+    subprocess.run(flags + ["--window-size=320,240", f"--screenshot={shot}",
+                            (demo_dir / "box.html").as_uri()],
+                   capture_output=True, timeout=120)
+    pixels = _png_pixels(shot)
+    # The canvas drew the scene: the table, the hand, the box and shading give hundreds of
+    # colours, where a page that failed to start is one flat colour.
+    colours = len(np.unique(pixels.reshape(-1, 3) // 8, axis=0))
+    assert colours > 100, f"only {colours} colours: the animation did not draw"
