@@ -33,6 +33,13 @@ def serial_run(tmp_path_factory):
     return train(tiny_config(), out, workers=1, progress=lambda *a: None), out
 
 
+def without_strategies():
+    """The defaults less the shipped strategy rules, whose amounts would decide every choice."""
+    config = load_config()
+    config.learner.strategies = []
+    return config
+
+
 def test_one_seed_gives_one_q_serial_and_parallel(serial_run, tmp_path):
     q_serial, _ = serial_run
     q_again = train(tiny_config(), tmp_path / "again", workers=1, progress=lambda *a: None)
@@ -59,7 +66,7 @@ def test_a_stopped_run_resumes_to_the_same_result(serial_run, tmp_path):
 
 def test_training_raises_the_greedy_return(tmp_path):
     """The frozen greedy policy from a start above the box, before and after 8 episodes."""
-    config = load_config()
+    config = without_strategies()
     L = config.learner
     L.initiation_set = [InitiationState([0.0, 0.0, 0.14])]
     L.value_iteration_depth, L.episodes, L.episode_time_s = 0, 8, 2.0
@@ -75,7 +82,7 @@ def test_training_raises_the_greedy_return(tmp_path):
 
 
 def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
-    config = load_config()
+    config = without_strategies()
     q = make_qfunction(config)
     low, high = np.zeros(29), np.zeros(29)
     low[2], high[2] = 0.05, 0.10  # p_PO_z
@@ -91,7 +98,7 @@ def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
 
 
 def test_a_rule_is_judged_at_the_state_queried_not_at_its_stored_neighbour():
-    q = make_qfunction(load_config())
+    q = make_qfunction(without_strategies())
     stored = np.zeros(29)
     stored[2] = 0.10  # p_PO_z
     i, _ = q.index_for(stored)
