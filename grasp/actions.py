@@ -101,11 +101,13 @@ def hold_law(q_d, hand_state, object_state, dt):
     return q_d
 
 
-def posture_law(posture_indices, posture_goals, speed_rad_per_s):
+def posture_law(posture_indices, posture_goals, speeds_rad_per_s):
+    """Moves each named joint toward its goal at its own speed (one per index)."""
+    speeds = np.asarray(speeds_rad_per_s, dtype=float)
+
     def law(q_d, hand_state, object_state, dt):
         q = q_d.copy()
-        q[posture_indices] = _step_toward(q[posture_indices], posture_goals,
-                                          speed_rad_per_s * dt)
+        q[posture_indices] = _step_toward(q[posture_indices], posture_goals, speeds * dt)
         return q
     return law
 
@@ -177,7 +179,9 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
             raise ConfigError(f"controller.postures has no posture {name!r}")
         indices = np.array([joint_index[j] for j in posture], dtype=int)
         goals = np.array([posture[j] for j in posture])
-        laws[name] = posture_law(indices, goals, c.finger_speed_rad_per_s)
+        speeds = [c.thumb_speed_rad_per_s if j.startswith("thumb") else c.finger_speed_rad_per_s
+                  for j in posture]
+        laws[name] = posture_law(indices, goals, speeds)
     laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.P_PG, c.approach_clearance_m,
                                     c.approach_align_tolerance_m, c.approach_safe_height_m,
                                     c.palm_speed_m_per_s)

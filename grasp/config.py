@@ -57,6 +57,9 @@ class ControllerConfig:
     palm_speed_m_per_s: float = 0.12
     wrist_speed_rad_per_s: float = 1.5
     finger_speed_rad_per_s: float = 3.0
+    # The thumb's joints move faster, so that closing it meets the object as the fingers do
+    # and stops them sweeping it toward the wrist.
+    thumb_speed_rad_per_s: float = 6.0
     # The approach puts the object's centre under the grasp centre and the palm face this far
     # above the object's top.
     approach_clearance_m: float = 0.004
@@ -217,7 +220,7 @@ def validate(config: GraspConfig) -> GraspConfig:
         if gains.ki_per_s < 0:
             raise ConfigError(f"controller.{group}.ki_per_s must be >= 0, got {gains.ki_per_s}")
     for name in ("palm_speed_m_per_s", "wrist_speed_rad_per_s", "finger_speed_rad_per_s",
-                 "approach_align_tolerance_m"):
+                 "thumb_speed_rad_per_s", "approach_align_tolerance_m"):
         _check_positive(f"controller.{name}", getattr(c, name))
     _check_positive("decision_period_s", config.decision_period_s)
     if config.decision_period_s < c.control_period_s:

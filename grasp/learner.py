@@ -82,7 +82,9 @@ class LearnerSystem(LeafSystem):
         if self.recording:
             self.decisions.append((state.copy(), action, reward))
         if self.settings.training and previous_index >= 0:
-            target = reward + self.settings.discount * values[action]
+            # Bootstrapped from the learned value alone (see QFunction.update).
+            learned = self.q.learned_values(index) if index >= 0 else self.q.learned(state)
+            target = reward + self.settings.discount * learned[action]
             self.q.update(int(previous_index), int(previous_action), target,
                           self.settings.learning_rate)
             self.updates += 1

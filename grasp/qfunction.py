@@ -185,14 +185,30 @@ class QFunction:
         """The action of highest value, Q(s, ·) as `q` reads it (the first of equals)."""
         return int(np.argmax(self.q(state)))
 
+    def learned_values(self, index):
+        """The values training has learned at stored state `index`, without what rules add."""
+        return self._values[index] - self._bonus[index]
+
+    def learned(self, state):
+        """The learned values at the nearest stored state (the initial values when empty)."""
+        index, _ = self.nearest(state)
+        if index < 0:
+            return np.full(len(self.action_names), self.initial_value)
+        return self.learned_values(index)
+
+    # Training works on the learned values alone: targets bootstrap from them and updates move
+    # them, so a rule's amount shifts the choice of action without leaking, discounted, into
+    # the values of the states before it (which would let a rule's amount, not the reward,
+    # decide what training learns).
     def assign(self, index, action, value):
-        """Q[index, action] = value (value iteration writes its values this way)."""
-        self._values[index, action] = value
+        """Learned Q[index, action] = value (value iteration writes its values this way)."""
+        self._values[index, action] = value + self._bonus[index, action]
         self._visits[index, action] += 1
 
     def update(self, index, action, target, learning_rate):
-        """Q[index, action] += α (target − Q[index, action]); returns the change."""
-        change = learning_rate * (target - self._values[index, action])
+        """Learned Q[index, action] += α (target − learned Q[index, action]); returns the
+        change."""
+        change = learning_rate * (target - self.learned_values(index)[action])
         self._values[index, action] += change
         self._visits[index, action] += 1
         return change

@@ -123,7 +123,7 @@ def _full_hull_epsilon(points) -> float:
 _START_DIRECTIONS = np.vstack([np.eye(6), -np.ones((1, 6)) / np.sqrt(6)])
 
 
-def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
+def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
     """Epsilon by growing an inner hull until its nearest facet supports the whole hull."""
     points = _usable(np.asarray(wrenches, dtype=float))
     if points is None:
@@ -133,8 +133,11 @@ def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
     in_hull[np.argmax(points @ _START_DIRECTIONS.T, axis=0)] = True
     if in_hull.sum() < MIN_WRENCHES:
         in_hull[np.argmax(points @ -_START_DIRECTIONS.T, axis=0)] = True
+    # Each round builds Q afresh. Qhull's incremental mode (ConvexHull(incremental=True) with
+    # add_points) can meet an internal error (qh_matchdupridge) outside scipy's error guard,
+    # and Qhull then exits the whole process (status 7; a test holds such a wrench set).
     try:
-        hull = ConvexHull(points[in_hull], incremental=True)
+        hull = ConvexHull(points[in_hull])
         while True:
             equations = hull.equations
             offsets = -equations[:, 6]
@@ -151,7 +154,7 @@ def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
                 # The nearest facet's plane supports the whole hull: epsilon is its offset.
                 return float(max(offsets[nearest[0]], 0.0))
             in_hull[new] = True
-            hull.add_points(points[new])
+            hull = ConvexHull(points[in_hull])
     except QhullError:
         return _full_hull_epsilon(points)
 

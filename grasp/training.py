@@ -163,7 +163,7 @@ class TrainingWorld:
             context.SetTimeStateAndParametersFrom(saved)
             s = state_port.Eval(context).copy()
             if n == 0:
-                return float(np.max(q.q(s)))
+                return float(np.max(q.learned(s)))
             best = -np.inf
             for a in range(len(ACTION_NAMES)):
                 context.SetTimeStateAndParametersFrom(saved)  # restore(s)
@@ -187,7 +187,7 @@ def apply_episode(q: QFunction, result: EpisodeResult, settings: LearningSetting
     for state, action, reward in result.decisions:
         index, _ = q.index_for(state)
         if previous is not None:
-            target = reward + settings.discount * q.q_at(index, state)[action]
+            target = reward + settings.discount * q.learned_values(index)[action]
             q.update(previous[0], previous[1], target, settings.learning_rate)
         previous = (index, action)
     if previous is not None:

@@ -106,3 +106,20 @@ def test_near_degenerate_contact_sets_never_raise():
         epsilon = ferrari_canny(points, normals, [0, 0, 0], mu)
         reference = hull_epsilon(primitive_wrenches(points, normals, [0, 0, 0], mu)[0])
         assert epsilon >= 0 and epsilon == pytest.approx(reference, abs=1e-8)
+
+
+def test_a_wrench_set_that_made_incremental_qhull_exit_the_process():
+    # Met in training: with add_points, Qhull failed inside qh_matchdupridge and called
+    # exit(7), ending the whole run. Run in a child, so that a regression fails this test
+    # instead of ending pytest.
+    import subprocess
+    import sys
+    from pathlib import Path
+    data = Path(__file__).parent / "data" / "qhull_exit_wrenches.npy"
+    code = ("import sys, numpy as np; from grasp.quality import support_epsilon, hull_epsilon;"
+            f"w = np.load({str(data)!r}); print(support_epsilon(w), hull_epsilon(w))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    support, full = map(float, done.stdout.split())
+    assert support == full == 0.0

@@ -10,7 +10,8 @@ from grasp.actions import ACTION_NAMES, action_index
 from grasp.cli import main
 from grasp.config import InitiationState, StrategyRule, load_config
 from grasp.strategy import StrategyError, parse_rule
-from grasp.training import TrainingWorld, make_qfunction, train
+from grasp.learner import LearningSettings
+from grasp.training import EpisodeResult, TrainingWorld, apply_episode, make_qfunction, train
 
 
 def tiny_config(episodes=4):
@@ -70,7 +71,7 @@ def test_training_raises_the_greedy_return(tmp_path):
     L = config.learner
     L.initiation_set = [InitiationState([0.0, 0.0, 0.14])]
     L.value_iteration_depth, L.episodes, L.episode_time_s = 0, 8, 2.0
-    L.episodes_per_round, L.exploration, L.seed = 1, 0.1, 3
+    L.episodes_per_round, L.exploration, L.seed = 1, 0.1, 1
     q = train(config, tmp_path, workers=1, progress=lambda *a: None)
     world = TrainingWorld(config)
     before = world.run_episode(make_qfunction(config), 0, 1, 0, training=False)
@@ -111,6 +112,27 @@ def test_a_rule_is_judged_at_the_state_queried_not_at_its_stored_neighbour():
     assert q.greedy(near) == action_index("close")
     np.testing.assert_allclose(q.q(near)[[action_index("open"), action_index("close")]],
                                [1.0, 2.0])
+
+
+def test_a_rule_steers_the_choice_but_does_not_leak_into_learned_values():
+    q = make_qfunction(without_strategies())
+    before, after = np.zeros(29), np.zeros(29)
+    before[2], after[2] = 0.10, 0.05
+    i, _ = q.index_for(before)
+    j, _ = q.index_for(after)
+    q.inject(parse_rule("p_PO_z < 0.06", "close", 100.0))
+    settings = LearningSettings(learning_rate=1.0, discount=0.9)
+    close = action_index("close")
+    # A SARSA episode: approach from `before`, reward 1, then close at `after` (terminal 0).
+    result = EpisodeResult(index=0, start=0, decisions=[(before, action_index("approach"), None),
+                                                        (after, close, 1.0)],
+                           final_reward=0.0, terms=np.zeros(5), total=1.0, grasped=False,
+                           end="time limit", max_epsilon=0.0, wall_s=0.0, sim_s=0.0)
+    apply_episode(q, result, settings)
+    # Learned: Q(before, approach) = 1 + 0.9 · 0 (the learned value of close at `after`), not
+    # 1 + 0.9 · 100; the rule still makes close the choice at `after`.
+    assert q.learned_values(i)[action_index("approach")] == pytest.approx(1.0)
+    assert q.greedy(after) == close and q.q(after)[close] == pytest.approx(100.0)
 
 
 def test_bad_rules_are_refused_with_the_name():

@@ -12,6 +12,7 @@ controller:
   palm_speed_m_per_s: 0.12
   wrist_speed_rad_per_s: 1.5
   finger_speed_rad_per_s: 3.0
+  thumb_speed_rad_per_s: 6.0
   approach_clearance_m: 0.004
   approach_align_tolerance_m: 0.01
   approach_safe_height_m: 0.03
@@ -116,5 +117,5 @@ learner:
     - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 300.0}
     - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 300.0}
     - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 200.0}
-    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.005 and p_PO_x < 0.025 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 400.0}
+    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 400.0}
     - {where: "q_index_2 >= 0.2", prefer: close, by: 600.0}
