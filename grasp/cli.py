@@ -13,6 +13,7 @@ from grasp.objects import ObjectModelError, resolve_object
 from grasp.qfunction import PolicyFileError
 from grasp.report import ReportError
 from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
+from grasp.training import WorkerDied
 
 USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError, ReportError)
 
@@ -209,6 +210,9 @@ def main(argv=None):
     except USER_ERRORS as e:
         print(f"grasp {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except WorkerDied as e:  # not the user's input: a fault of the run, reported, exit 3
+        print(f"grasp {args.command}: error: {e}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

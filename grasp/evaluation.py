@@ -389,7 +389,6 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
              out=print):
     """Success rates with Wilson intervals and the per-trial records. Trial k's draws and
     seed depend only on (seed, k): the result is the same with any number of workers."""
-    import multiprocessing
     import os
 
     from pydrake.common.yaml import yaml_dump_typed
@@ -418,11 +417,15 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
         for job in jobs:
             report(_trial_job(job))
     else:
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        with multiprocessing.get_context(method).Pool(
-                workers, initializer=_init_eval_worker, initargs=args) as pool:
-            for record in pool.imap(_trial_job, jobs):
-                report(record)
+        from grasp.training import WorkerDied, process_pool
+        from concurrent.futures.process import BrokenProcessPool
+
+        with process_pool(workers, _init_eval_worker, args) as pool:
+            try:
+                for record in pool.map(_trial_job, jobs):
+                    report(record)
+            except BrokenProcessPool as e:
+                raise WorkerDied(f"a worker process died ({e})") from None
     return summarize(records, source.name, policy.name, condition, seed, ranges)
 
 

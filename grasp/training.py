@@ -18,6 +18,8 @@ import json
 import multiprocessing
 import os
 import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,6 +75,17 @@ class EpisodeResult:
     max_epsilon: float
     wall_s: float
     sim_s: float
+    error: str = None  # why the simulation failed (then end is "failed"), or None
+
+
+# What a failing simulation raises: Drake's solver and geometry errors (RuntimeError), a
+# non-finite state refused by the learner (ValueError).
+SIMULATION_ERRORS = (RuntimeError, ValueError)
+
+
+def _first_line(error: Exception) -> str:
+    text = str(error).strip()
+    return f"{type(error).__name__}: {text.splitlines()[0] if text else ''}"
 
 
 class TrainingWorld:
@@ -121,9 +134,30 @@ class TrainingWorld:
         terms_sum, total, max_epsilon = np.zeros(len(TERM_NAMES)), 0.0, 0.0
         steps = int(round(config.learner.episode_time_s / self.dt))
         wall_start = time.perf_counter()
-        end, reward = "time limit", 0.0
+        end, reward, error = "time limit", 0.0, None
+        try:
+            end, reward, total, max_epsilon = self._advance(
+                steps, context, terms_port, total_port, epsilon_port, object_port, p_com,
+                start_com, terms_sum)
+        except SIMULATION_ERRORS as e:
+            # A failed simulation is logged and its updates discarded; training goes on.
+            end, error = "failed", _first_line(e)
+        return EpisodeResult(
+            index=index, start=start_index, decisions=list(learner.decisions),
+            final_reward=float(reward), terms=terms_sum, total=float(total),
+            grasped=end == "grasp", end=end, max_epsilon=float(max_epsilon),
+            wall_s=time.perf_counter() - wall_start, sim_s=context.get_time(), error=error)
+
+    def _advance(self, steps, context, terms_port, total_port, epsilon_port, object_port,
+                 p_com, start_com, terms_sum):
+        """The episode's decision steps; returns (end, last reward, return, max epsilon)."""
+        config = self.config
+        end, reward, total, max_epsilon = "time limit", 0.0, 0.0, 0.0
         for k in range(1, steps + 1):
             self.simulator.AdvanceTo(k * self.dt)  # the decision at k·Δ is still pending
+            state = self.grasp.diagram.GetOutputPort("state").Eval(context)
+            if not np.all(np.isfinite(state)):
+                raise ValueError(f"non-finite state at t = {context.get_time():.3f} s")
             terms = terms_port.Eval(context)
             reward = total_port.Eval(context)[0]
             terms_sum += terms
@@ -139,11 +173,7 @@ class TrainingWorld:
             if position[2] < start_com[2] - 0.02:  # its centre of mass: tipped over, or fallen
                 end = "fell"
                 break
-        return EpisodeResult(
-            index=index, start=start_index, decisions=list(learner.decisions),
-            final_reward=float(reward), terms=terms_sum, total=float(total),
-            grasped=end == "grasp", end=end, max_epsilon=float(max_epsilon),
-            wall_s=time.perf_counter() - wall_start, sim_s=context.get_time())
+        return end, reward, total, max_epsilon
 
     def value_iteration(self, q: QFunction, start_index: int, depth: int):
         """Algorithm 1 from one initiation state: [(state, action, value)] in visit order."""
@@ -169,13 +199,17 @@ class TrainingWorld:
                 context.SetTimeStateAndParametersFrom(saved)  # restore(s)
                 port.FixValue(context, [float(a)])
                 simulator.Initialize(quiet)
-                simulator.AdvanceTo((k + 1) * self.dt)
+                try:
+                    simulator.AdvanceTo((k + 1) * self.dt)
+                except SIMULATION_ERRORS:
+                    continue  # a branch whose simulation fails has no value to give
                 r = reward_port.Eval(context)[0]
                 v = expand(context.Clone(), k + 1, n - 1)
                 value = r + discount * v
                 samples.append((s, a, value))
                 best = max(best, value)
-            return best
+            # Every branch failed: the state is worth what the function already says.
+            return best if np.isfinite(best) else float(np.max(q.learned(s)))
 
         expand(context.Clone(), 0, depth)
         return samples
@@ -223,6 +257,26 @@ def _value_iteration_job(job):
     return _WORLD.value_iteration(q, start, depth)
 
 
+class WorkerDied(RuntimeError):
+    """A worker process ended without returning its job (killed, out of memory, crashed)."""
+
+
+def process_pool(workers, initializer, initargs):
+    """A pool that reports a worker's death (BrokenProcessPool) instead of waiting for it.
+    fork: workers start at once and a user's script needs no __main__ guard."""
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method),
+                               initializer=initializer, initargs=initargs)
+
+
+def map_in_pool(pool, function, jobs):
+    """Results in job order; a dead worker raises WorkerDied at once."""
+    try:
+        return list(pool.map(function, jobs))
+    except BrokenProcessPool as e:
+        raise WorkerDied(f"a worker process died ({e})") from None
+
+
 class Runner:
     """Runs jobs in this process (one worker) or in a pool of processes, in order."""
 
@@ -232,22 +286,16 @@ class Runner:
             _init_worker(yaml_dump_typed(config))
             self.pool = None
         else:
-            # fork: workers start at once and a user's script needs no __main__ guard; the
-            # parent holds no diagram yet when it forks.
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            context = multiprocessing.get_context(method)
-            self.pool = context.Pool(workers, initializer=_init_worker,
-                                     initargs=(yaml_dump_typed(config),))
+            self.pool = process_pool(workers, _init_worker, (yaml_dump_typed(config),))
 
     def map(self, function, jobs):
         if self.pool is None:
             return [function(job) for job in jobs]
-        return self.pool.map(function, jobs, chunksize=1)
+        return map_in_pool(self.pool, function, jobs)
 
     def close(self):
         if self.pool is not None:
-            self.pool.close()
-            self.pool.join()
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 # --- the training run ---------------------------------------------------------------------
@@ -255,7 +303,8 @@ def _episode_record(result: EpisodeResult, q: QFunction) -> dict:
     record = {"episode": result.index, "start": result.start, "return": result.total,
               "length": len(result.decisions), "grasped": result.grasped, "end": result.end,
               "max_epsilon": result.max_epsilon, "states_stored": len(q),
-              "wall_s": round(result.wall_s, 4), "sim_s": round(result.sim_s, 4)}
+              "wall_s": round(result.wall_s, 4), "sim_s": round(result.sim_s, 4),
+              "error": result.error}
     record.update({name: float(v) for name, v in zip(TERM_NAMES, result.terms)})
     return record
 
@@ -288,43 +337,58 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
     runner = Runner(config, min(workers, max(1, L.episodes_per_round, len(L.initiation_set))))
     start_time = time.perf_counter()
     try:
-        if not vi_done and L.value_iteration_depth > 0:
-            jobs = [(q, k, L.value_iteration_depth) for k in range(len(L.initiation_set))]
-            for samples in runner.map(_value_iteration_job, jobs):
-                apply_value_iteration(q, samples)
-            vi_done = True
-            _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
-            progress(f"value iteration: depth {L.value_iteration_depth} from "
-                     f"{len(L.initiation_set)} starts, {len(q)} states stored, "
-                     f"{time.perf_counter() - start_time:.1f} s")
-        total = L.episodes if stop_after_episodes is None else min(L.episodes,
-                                                                   stop_after_episodes)
-        first_episode = episodes_done
-        while episodes_done < total:
-            count = min(L.episodes_per_round, total - episodes_done)
-            jobs = [(q, e, L.seed * 100003 + e, e % len(L.initiation_set))
-                    for e in range(episodes_done, episodes_done + count)]
-            results = runner.map(_episode_job, jobs)
-            with open(log_path, "a", encoding="utf-8") as log:
-                for result in results:
-                    apply_episode(q, result, settings)
-                    grasps += result.grasped
-                    log.write(json.dumps(_episode_record(result, q)) + "\n")
-                log.flush()
-                os.fsync(log.fileno())
-            before = episodes_done
-            episodes_done += count
-            if episodes_done // L.checkpoint_every > before // L.checkpoint_every \
-                    or episodes_done == total:
-                _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
-            elapsed = time.perf_counter() - start_time
-            left = (total - episodes_done) * elapsed / max(1, episodes_done - first_episode)
-            progress(f"episodes {episodes_done}/{L.episodes}  states {len(q)}  grasps "
-                     f"{grasps}  {elapsed:.0f} s, about {left:.0f} s to go")
+        _train_rounds(config, q, runner, out, settings, episodes_done, vi_done, grasps,
+                      start_time, progress, stop_after_episodes)
+    except WorkerDied as e:
+        raise WorkerDied(f"{e}; the run stopped at its last checkpoint, {policy_path}: go on "
+                         f"with grasp train --resume {out}") from None
     finally:
         runner.close()
-    _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
     return q
+
+
+def _train_rounds(config, q, runner, out, settings, episodes_done, vi_done, grasps,
+                  start_time, progress, stop_after_episodes):
+    L = config.learner
+    policy_path, log_path = out / "policy.npz", out / "episodes.jsonl"
+    if not vi_done and L.value_iteration_depth > 0:
+        jobs = [(q, k, L.value_iteration_depth) for k in range(len(L.initiation_set))]
+        for samples in runner.map(_value_iteration_job, jobs):
+            apply_value_iteration(q, samples)
+        vi_done = True
+        _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
+        progress(f"value iteration: depth {L.value_iteration_depth} from "
+                 f"{len(L.initiation_set)} starts, {len(q)} states stored, "
+                 f"{time.perf_counter() - start_time:.1f} s")
+    total = L.episodes if stop_after_episodes is None else min(L.episodes,
+                                                               stop_after_episodes)
+    first_episode = episodes_done
+    while episodes_done < total:
+        count = min(L.episodes_per_round, total - episodes_done)
+        jobs = [(q, e, L.seed * 100003 + e, e % len(L.initiation_set))
+                for e in range(episodes_done, episodes_done + count)]
+        results = runner.map(_episode_job, jobs)
+        with open(log_path, "a", encoding="utf-8") as log:
+            for result in results:
+                if result.error is None:
+                    apply_episode(q, result, settings)
+                else:
+                    progress(f"episode {result.index} failed ({result.error}); its "
+                             "updates are discarded")
+                grasps += result.grasped
+                log.write(json.dumps(_episode_record(result, q)) + "\n")
+            log.flush()
+            os.fsync(log.fileno())
+        before = episodes_done
+        episodes_done += count
+        if episodes_done // L.checkpoint_every > before // L.checkpoint_every \
+                or episodes_done == total:
+            _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
+        elapsed = time.perf_counter() - start_time
+        left = (total - episodes_done) * elapsed / max(1, episodes_done - first_episode)
+        progress(f"episodes {episodes_done}/{L.episodes}  states {len(q)}  grasps "
+                 f"{grasps}  {elapsed:.0f} s, about {left:.0f} s to go")
+    _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
 
 
 def _checkpoint(q, path, episodes_done, vi_done, grasps):
