@@ -224,6 +224,76 @@ def bench_learner(out=print, episodes=32):
     return report
 
 
+# Run in a fresh process, so that its peak resident memory is the run's alone.
+_MEMORY_CHILD = """
+import json, resource, sys
+import numpy as np
+from grasp.bench import fill_like_training
+from grasp.config import load_config
+from grasp.training import make_qfunction
+
+def rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+config = load_config()
+config.learner.strategies = []
+q = make_qfunction(config)
+base = rss_mb()
+marks = fill_like_training(q, int(sys.argv[1]), rss_mb)
+print(json.dumps({"baseline_mb": base, "peak_mb": rss_mb(), "states": len(q), "marks": marks}))
+"""
+
+
+def fill_like_training(q, states, rss_mb, decisions_per_episode=40, seed=0):
+    """Stores `states` states through the code path a training decision takes (look-up, add
+    when novel, SARSA update, the episode's decision record, cleared per episode); returns
+    the peak resident memory at each tenth of the way, in MB."""
+    rng = np.random.default_rng(seed)
+    scales, marks, decisions, previous = q.scales, [], [], None
+    # Trajectories: random walks in scaled units, one step above the novelty threshold, so
+    # that every decision stores a state.
+    position = rng.normal(size=len(scales)) * 20
+    while len(q) < states:
+        position = position + rng.normal(size=len(scales)) * (2 * q.novelty_threshold
+                                                              / np.sqrt(len(scales)))
+        state = position * scales
+        index, _ = q.index_for(state)
+        action = int(rng.integers(len(q.action_names)))
+        if previous is not None:
+            q.update(previous[0], previous[1], 0.1 + 0.9 * q.learned_values(index)[action],
+                     0.2)
+        previous = (index, action)
+        decisions.append((state.copy(), action, 0.1))
+        if len(decisions) == decisions_per_episode:
+            decisions, previous = [], None
+        if len(q) % max(1, states // 10) == 0 and (not marks or marks[-1][0] != len(q)):
+            marks.append((len(q), rss_mb()))
+    return marks
+
+
+def bench_memory(states=100_000, out=print):
+    """Peak resident memory of a process that stores `states` states as training does, and
+    how it grows: per state (the stored arrays and the k-d tree), and nothing else."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(states)],
+                          capture_output=True, text=True, check=True)
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    (n0, m0), (n1, m1) = result["marks"][1], result["marks"][-1]
+    per_state = 1e6 * (m1 - m0) / max(1, n1 - n0)
+    report = {"peak_rss_mb_100k" if states == 100_000 else f"peak_rss_mb_{states}":
+              result["peak_mb"], "rss_baseline_mb": result["baseline_mb"],
+              "rss_bytes_per_state": per_state,
+              # states and scaled states (29 each), values, visits, bonuses (15 each), a norm
+              "stored_state_bytes": (2 * 29 + 3 * 15 + 1) * 8,
+              "rss_marks_mb": result["marks"]}
+    out(f"memory: {result['states']:,} states stored as in training: peak "
+        f"{result['peak_mb']:.0f} MB (process at start {result['baseline_mb']:.0f} MB), "
+        f"{per_state:.0f} bytes per state past the first tenth (the arrays hold "
+        f"{report['stored_state_bytes']} bytes a state, the k-d tree about 240 more)")
+    return report
+
+
 def time_held_grasp_quality(config, name, repeats=50) -> float:
     """Milliseconds to compute the grasp quality of the scripted grasp held on `name`, from
     the plant's contact results (contact reading, friction and the hull), median of repeats."""
@@ -277,6 +347,7 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             f"{q['max_abs_difference']:.1e}; the paper's 21.4 ms)")
     if learner:
         report.update(bench_learner(out))
+    report.update(bench_memory(out=out))
     first = report["objects"][objects[0]]
     # Top-level keys: the first object's figures (the box by default), beside the others.
     report["sim_steps_per_s"] = first["sim_steps_per_s"]["median"]
