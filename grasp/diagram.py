@@ -97,6 +97,11 @@ class GraspDiagram:
             self.scene_graph.AssignRole(scene_graph_context, self.plant.get_source_id(),
                                         geometry, properties, RoleAssign.kReplace)
 
+    def clear_reward_log(self, context: Context):
+        """Empties the decision log: it lives in the simulator's context and would otherwise
+        grow by a row per decision across every episode run in that context."""
+        self.reward_logger.FindMutableLog(context).Clear()
+
     def reward_log(self, context: Context):
         """(times, rows) of the decisions so far; rows are Rp, Rc, Rq, Rv, Re, R, epsilon."""
         log = self.reward_logger.FindLog(context)

@@ -300,6 +300,7 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
     simulator.get_mutable_context().SetTimeStateAndParametersFrom(
         trial_start(grasp, draw, condition, ranges))
     live = simulator.get_mutable_context()
+    grasp.clear_reward_log(live)
     action_port = grasp.diagram.GetInputPort("action")
     force_port = grasp.diagram.GetInputPort("external_forces")
     force_port.FixValue(live, [])

@@ -123,6 +123,7 @@ class TrainingWorld:
         learner.decisions = []
         context = self.simulator.get_mutable_context()
         context.SetTimeStateAndParametersFrom(self.start_context(self.grasp, start_index))
+        self.grasp.clear_reward_log(context)
         self.simulator.Initialize()
         diagram = self.grasp.diagram
         object_port = diagram.GetOutputPort("object_state")
