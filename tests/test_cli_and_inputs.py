@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from grasp.cli import main
@@ -106,6 +107,20 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("controller: {postures: {open: {palm_x: 1.0}}}\n", "controller.postures.open: unknown"),
     ("decision_period_s: 0.001\n", "decision_period_s must be at least"),
     ("reward: {wq: -1}\n", "reward.wq must be a number >= 0"),
+    ("learner: {exploration: 1.5}\n", "learner.exploration must be in [0, 1]"),
+    ("learner: {exploration: -0.1}\n", "learner.exploration must be in [0, 1]"),
+    ("learner: {initiation_set: []}\n", "learner.initiation_set is empty"),
+    ("learner: {episodes: many}\n", "learner.episodes"),
+    ("learner: {strategies: [{where: 'p_PO_z < 0.1', prefer: wiggle, by: 1}]}\n",
+     "unknown action 'wiggle'"),
+    ("learner: {strategies: [{where: 'height < 0.1', prefer: close, by: 1}]}\n",
+     "unknown state variable 'height'"),
+    ("evaluation: {friction: [0.5, 2.5]}\n", "evaluation.friction must be [low, high]"),
+    ("evaluation: {mass_scale: [1.5]}\n", "evaluation.mass_scale must be [low, high]"),
+    ("evaluation: {episode_time_s: 0}\n", "evaluation.episode_time_s must be a positive"),
+    ("demo: {conditions: [windy]}\n", "demo.conditions: unknown condition 'windy'"),
+    ("demo: {trials: 0}\n", "demo.trials must be at least 1"),
+    ("learner: [1, 2\n", "config.yaml"),
 ])
 def test_bad_config_values_name_the_field(tmp_path, capsys, yaml_text, message):
     path = tmp_path / "config.yaml"
@@ -131,3 +146,48 @@ def test_the_installed_command_exits_2_on_bad_input():
                              "wiggle:0.1"], capture_output=True, text=True)
     assert result.returncode == 2
     assert "unknown action 'wiggle'" in result.stderr
+
+
+def _policy_variants(tmp_path):
+    import json
+
+    from grasp.actions import ACTION_NAMES
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES
+    good = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1.0)
+    good.add(np.zeros(29))
+    good.save(tmp_path / "good.npz")
+    data = (tmp_path / "good.npz").read_bytes()
+    (tmp_path / "truncated.npz").write_bytes(data[:len(data) // 2])
+    middle = len(data) // 2  # inside the stored arrays: the zip's checksum no longer holds
+    (tmp_path / "corrupted.npz").write_bytes(data[:middle] + bytes(b ^ 0xFF for b in
+                                                                  data[middle:middle + 64])
+                                             + data[middle + 64:])
+    QFunction(STATE_NAMES[:28], ACTION_NAMES, np.full(28, 0.1), 1.0).save(
+        tmp_path / "28_states.npz")
+    QFunction(STATE_NAMES, ACTION_NAMES[:14], np.full(29, 0.1), 1.0).save(
+        tmp_path / "14_actions.npz")
+    with np.load(tmp_path / "good.npz") as arrays:
+        arrays = dict(arrays)
+    metadata = json.loads(str(arrays["metadata"]))
+    metadata["format_version"] = 2
+    arrays["metadata"] = np.array(json.dumps(metadata))
+    np.savez(tmp_path / "version_2.npz", **arrays)
+
+
+@pytest.mark.parametrize("name, message", [
+    ("truncated.npz", "not a readable policy file"),
+    ("corrupted.npz", "not a readable policy file"),
+    ("version_2.npz", "policy format version 2, expected 1"),
+    ("28_states.npz", "its state_names (28) differ from this build's (29)"),
+    ("14_actions.npz", "its action_names (14) differ from this build's (15)"),
+    ("missing.npz", "no such policy file"),
+])
+def test_bad_policy_files_stop_eval_with_one_line(tmp_path, capsys, name, message):
+    _policy_variants(tmp_path)
+    out = tmp_path / "result.json"
+    code, _, err = run_cli(["eval", "--policy", str(tmp_path / name), "--trials", "1",
+                            "--json", str(out)], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert message in err and name in err
+    assert not out.exists()
