@@ -109,13 +109,14 @@ learner:
   # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
   # close once the palm has come to rest on it with the grasp centre over it, and keep closing.
-  # The amounts outweigh what training on the box learns (Rq = 1000 epsilon reaches 100-200):
-  # with amounts of 2-6 the 40 box episodes overrode them where exploration had been rewarded
-  # and the frozen policy's box lift fell from 70% to 25% (seed 1). So the strategies decide,
-  # and training orders the actions only where no rule speaks.
+  # Training learns its own values beside the rules' amounts (they never leak into targets).
+  # Amounts of 20-60 leave it room to reorder actions where its evidence is strong, but not to
+  # erase a strategy the box never needs: with 2-6, training on the box unlearned the turn and
+  # the frozen policy lifted the banana in 0 of 20 trials (20-60: 14; 200-600, where the rules
+  # alone decide: 14). Figures: README, "Learning".
   strategies:
-    - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 300.0}
-    - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 300.0}
-    - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 200.0}
-    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 400.0}
-    - {where: "q_index_2 >= 0.2", prefer: close, by: 600.0}
+    - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 30.0}
+    - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 30.0}
+    - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 20.0}
+    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
+    - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
