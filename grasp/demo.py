@@ -5,8 +5,9 @@ Steps, all into DIR (default reports/demo):
    DIR/episodes.jsonl, DIR/config.yaml;
 2. the frozen greedy policy, the scripted and the random baselines, each on every object and
    condition of `demo` in the config, the same seeded trials for all: DIR/eval/*.json;
-3. a meshcat recording of trial 0 of the learned policy on each object (static), with the
-   grasp quality of each decision: DIR/<object>.html;
+3. a meshcat recording of trial 0 of the learned policy on each object (static), and on the
+   first object moving, with the grasp quality of each decision: DIR/<object>.html,
+   DIR/<object>_moving.html;
 4. timings measured in this run: DIR/summary.json; then the page: DIR/index.html
    (grasp.report, which `grasp report DIR` reruns from these files alone).
 """
@@ -79,14 +80,17 @@ def run_demo(out_dir, config_path=None, out=print):
 
     out("[3/4] recording a trial of the learned policy on each object")
     recordings, quality_trace, steps_per_s = [], None, []
-    for name in demo.objects:
+    shots = [(name, "static") for name in demo.objects]
+    if "moving" in demo.conditions:
+        shots.append((demo.objects[0], "moving"))
+    for name, condition in shots:
         config.scene.object = name
-        record, trace, rate = record_trial(config, name, learned, demo.seed,
-                                           out_dir / f"{name}.html")
-        recordings.append(dict(record, object=name, condition="static", file=f"{name}.html",
-                               trial=0))
+        file = f"{name}.html" if condition == "static" else f"{name}_{condition}.html"
+        record, trace, rate = record_trial(config, name, learned, demo.seed, out_dir / file,
+                                           condition)
+        recordings.append(dict(record, object=name, condition=condition, file=file, trial=0))
         steps_per_s.append(rate)
-        if quality_trace is None or (name == demo.train_object):
+        if condition == "static" and (quality_trace is None or name == demo.train_object):
             quality_trace = trace
 
     out("[4/4] timing and the report")
@@ -109,7 +113,7 @@ def run_demo(out_dir, config_path=None, out=print):
     return summary
 
 
-def record_trial(config, name, policy, seed, html_path):
+def record_trial(config, name, policy, seed, html_path, condition="static"):
     """Trial 0 of the evaluation seed, recorded; returns its record, the epsilon at each
     decision of the episode, and the plant steps per second it ran at."""
     from pydrake.systems.analysis import Simulator
@@ -137,7 +141,7 @@ def record_trial(config, name, policy, seed, html_path):
 
     start = time.perf_counter()
     record = run_trial(grasp, simulator, Traced(), draw, config.evaluation,
-                       trial_seed(seed, 0), "static", recorder=recorder)
+                       trial_seed(seed, 0), condition, recorder=recorder)
     wall = time.perf_counter() - start
     recorder.stop_and_export(html_path)
     sim_time = simulator.get_context().get_time()

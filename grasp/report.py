@@ -209,8 +209,8 @@ the wrist; <i>random</i> picks a basis action uniformly at every decision.</p>
 {_results_table(evaluations, summary.get('targets', {}))}
 <ul>{notes}</ul>
 <h2>Recordings</h2>
-<p>Meshcat recordings of a trial of the learned policy on each object: the episode, then the
-lift and the pushes. Drag to orbit; the animation controls are in the panel at the right.</p>
+<p>Meshcat recordings of a trial of the learned policy on each object at rest, and of one
+sliding toward the hand: the episode, then the lift and the pushes. Drag to orbit; the animation controls are in the panel at the right.</p>
 {frames}
 <h2>Learning</h2>
 <p><img src="learning_curve.svg" alt="learning curve"></p>

@@ -43,7 +43,7 @@ def demo_dir(tmp_path_factory):
 
 def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     for name in ("index.html", "policy.npz", "episodes.jsonl", "config.yaml", "summary.json",
-                 "box.html", "learning_curve.svg", "quality.svg"):
+                 "box.html", "box_moving.html", "learning_curve.svg", "quality.svg"):
         assert (demo_dir / name).is_file(), name
     from grasp.qfunction import QFunction
     q = QFunction.load(demo_dir / "policy.npz")
@@ -61,7 +61,9 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     assert len(summary["quality_trace"]["epsilon"]) == 25  # one per decision of 2.5 s
     page = (demo_dir / "index.html").read_text()
     assert "<table>" in page and "box.html" in page and "learning_curve.svg" in page
-    for html_file in (demo_dir / "index.html", demo_dir / "box.html"):
+    assert "box_moving.html" in page
+    for html_file in ("index.html", "box.html", "box_moving.html"):
+        html_file = demo_dir / html_file
         text = html_file.read_text()
         # Opens offline: no script, style or frame is fetched from anywhere.
         assert not re.search(r"""<(script|link|iframe|img)[^>]+(src|href)=["']?(https?:)?//""",
