@@ -165,9 +165,10 @@ class EvaluationConfig:
     # them (the object's own coefficient is set to give it; its friction on the table follows).
     friction: list[float] = field(default_factory=lambda: [0.5, 1.0])
     episode_time_s: float = 4.0
-    # The moving condition: the object starts this far from the spot under the palm's start,
-    # in a drawn direction, and the table carries it toward that spot at a drawn speed until
-    # the hand first touches it (or it has gone twice that far); then it slides free.
+    # The moving condition: the object starts this far from its place in the scene (under the
+    # palm's start, give or take the drawn offset), in a drawn direction, and the table carries
+    # it back toward that place at a drawn speed until the hand first touches it (or it has
+    # gone twice that far); then it slides free.
     moving_start_distance_m: float = 0.08
     moving_speed_m_per_s: list[float] = field(default_factory=lambda: [0.1, 0.3])
     # Trials run in this many processes (0: one per CPU core); results do not depend on it.

@@ -206,8 +206,9 @@ def draw_trial(generator, ranges) -> TrialDraw:
 
 class TableDrive:
     """The moving condition's conveyor: a horizontal force on the object, at the middle of its
-    base, that cancels the table's friction and holds its velocity at `speed` toward the spot
-    under the palm's start, until the hand first touches it or it has gone `2 distance`."""
+    base, that cancels the table's friction and holds its velocity at `speed` toward its place
+    in the scene (under the palm's start, give or take the drawn start offset), until the hand
+    first touches it or it has gone `2 distance`."""
 
     GAIN_PER_S = 10.0  # velocity feedback; updated every control period
 
@@ -229,7 +230,7 @@ class TableDrive:
         self.driving = True
 
     def _com_xy(self, context):
-        _, p, v = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
+        _, p, _ = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
                                 self.grasp.object_body.default_com())
         return p[:2].copy()
 
@@ -268,7 +269,9 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges):
     plant, body = grasp.plant, grasp.object_body
     plant_context = plant.GetMyMutableContextFromRoot(context)
     X_WB = plant.GetFreeBodyPose(plant_context, body)
-    X_WB = RigidTransform(RotationMatrix.MakeZRotation(draw.yaw_rad)) @ X_WB
+    # Turned about the vertical through its own origin, wherever the scene puts it.
+    X_WB = RigidTransform(RotationMatrix.MakeZRotation(draw.yaw_rad) @ X_WB.rotation(),
+                          X_WB.translation())
     if condition == "moving":
         away = ranges.moving_start_distance_m * np.array(
             [math.cos(draw.direction_rad), math.sin(draw.direction_rad), 0.0])
