@@ -134,6 +134,11 @@ class LearnerConfig:
     discount: float = 0.9  # γ
     # States are compared after dividing by these scales; h is in those scaled units.
     novelty_threshold: float = 1.0
+    # A stored state's learned values speak for states within this distance of it (scaled
+    # units, at least h); beyond, the policy follows the strategies alone. Trained on the box,
+    # the states of a thin banana lie 2-5 units from any stored one: with no limit the box's
+    # "close" reached them and overrode the pinch (banana lift 70%; within 2 units: 100%).
+    reach: float = 2.0
     scale_position_m: float = 0.01
     scale_velocity_m_per_s: float = 0.05
     scale_angle_rad: float = 0.3
@@ -264,6 +269,9 @@ def _validate_learner(config: GraspConfig):
         value = getattr(L, name)
         if not (math.isfinite(value) and 0 <= value <= 1):
             raise ConfigError(f"learner.{name} must be in [0, 1], got {value!r}")
+    if not L.reach >= L.novelty_threshold:
+        raise ConfigError(f"learner.reach must be at least learner.novelty_threshold "
+                          f"({L.novelty_threshold}), got {L.reach}")
     for name in ("novelty_threshold", "scale_position_m", "scale_velocity_m_per_s",
                  "scale_angle_rad", "scale_joint_rad", "episode_time_s", "knocked_away_m"):
         _check_positive(f"learner.{name}", getattr(L, name))

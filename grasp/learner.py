@@ -73,10 +73,11 @@ class LearnerSystem(LeafSystem):
         previous_action = context.get_discrete_state(self._action).get_value()[0]
         previous_index = context.get_discrete_state(self._index).get_value()[0]
         if self.settings.training:
-            index, _ = self.q.index_for(state)
+            index, _ = self.q.index_for(state)  # within h of it, or stored now
+            values = self.q.q_at(index, state)
         else:
-            index, _ = self.q.nearest(state)
-        values = self.q.q_at(index, state) if index >= 0 else self.q.q(state)
+            index, distance = self.q.nearest(state)
+            values = self.q.q_near(index, distance, state)
         action = self.choose(values)
         reward = self._reward_port.Eval(context)[0] if previous_index >= 0 else None
         if self.recording:

@@ -28,7 +28,7 @@ class PolicyFileError(ValueError):
 
 class QFunction:
     def __init__(self, state_names, action_names, scales, novelty_threshold, *,
-                 initial_value=0.0, rebuild_every=128, metadata=None):
+                 initial_value=0.0, rebuild_every=128, metadata=None, reach=np.inf):
         self.state_names = tuple(state_names)
         self.action_names = tuple(action_names)
         self.scales = np.asarray(scales, dtype=float)
@@ -37,6 +37,12 @@ class QFunction:
         if not novelty_threshold > 0:
             raise ValueError(f"novelty threshold must be positive, got {novelty_threshold}")
         self.novelty_threshold = float(novelty_threshold)
+        # A stored state's learned values speak for states within `reach` of it (scaled
+        # units); beyond, only the initial value and the strategy rules do.
+        if not reach >= novelty_threshold:
+            raise ValueError(f"reach must be at least the novelty threshold "
+                             f"{novelty_threshold}, got {reach}")
+        self.reach = float(reach)
         self.initial_value = float(initial_value)
         self.rebuild_every = int(rebuild_every)
         self.metadata = dict(metadata or {})
@@ -173,13 +179,19 @@ class QFunction:
         "near the object, prefer close" holds near the object, not near the nearest memory."""
         return self._values[index] - self._bonus[index] + self.rule_bonus(state)
 
-    def q(self, state):
-        """Q(s, ·) from the nearest stored state (the initial values when empty), with the
-        strategy rules judged at s."""
-        index, _ = self.nearest(state)
-        if index < 0:
+    def q_near(self, index, distance, state):
+        """Q(state, ·) given its nearest stored state and the distance to it: that state's
+        learned values if it is within reach, else the initial values; the rules judged at
+        state."""
+        if index < 0 or distance > self.reach:
             return np.full(len(self.action_names), self.initial_value) + self.rule_bonus(state)
         return self.q_at(index, state)
+
+    def q(self, state):
+        """Q(s, ·) from the nearest stored state within reach (else the initial values), with
+        the strategy rules judged at s."""
+        index, distance = self.nearest(state)
+        return self.q_near(index, distance, state)
 
     def greedy(self, state) -> int:
         """The action of highest value, Q(s, ·) as `q` reads it (the first of equals)."""
@@ -220,6 +232,7 @@ class QFunction:
             "format_version": FORMAT_VERSION, "state_names": list(self.state_names),
             "action_names": list(self.action_names), "scales": self.scales.tolist(),
             "novelty_threshold": self.novelty_threshold, "initial_value": self.initial_value,
+            "reach": self.reach if np.isfinite(self.reach) else None,
             "rebuild_every": self.rebuild_every, "size": self._size, "config": self.metadata,
             "strategies": [{"where": r.where, "prefer": self.action_names[r.action],
                             "by": r.amount} for r in self.rules],
@@ -252,6 +265,7 @@ class QFunction:
                                       f"this build's ({len(expected)})")
         q = cls(metadata["state_names"], metadata["action_names"], metadata["scales"],
                 metadata["novelty_threshold"], initial_value=metadata["initial_value"],
+                reach=np.inf if metadata.get("reach") is None else metadata["reach"],
                 rebuild_every=metadata["rebuild_every"], metadata=metadata["config"])
         states, values, visits = arrays["states"], arrays["values"], arrays["visits"]
         bonus = arrays["bonus"]

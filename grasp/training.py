@@ -50,7 +50,7 @@ def state_scales(learner_config) -> np.ndarray:
 
 def make_qfunction(config: GraspConfig) -> QFunction:
     q = QFunction(STATE_NAMES, ACTION_NAMES, state_scales(config.learner),
-                  config.learner.novelty_threshold)
+                  config.learner.novelty_threshold, reach=config.learner.reach)
     for rule in rules_from_config(config.learner.strategies):
         q.inject(rule)
     return q

@@ -11,6 +11,7 @@ from grasp.cli import main
 from grasp.config import InitiationState, StrategyRule, load_config
 from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
+from grasp.qfunction import QFunction
 from grasp.training import EpisodeResult, TrainingWorld, apply_episode, make_qfunction, train
 
 
@@ -68,6 +69,7 @@ def test_a_stopped_run_resumes_to_the_same_result(serial_run, tmp_path):
 def test_training_raises_the_greedy_return(tmp_path):
     """The frozen greedy policy from a start above the box, before and after 8 episodes."""
     config = without_strategies()
+    config.learner.reach = 100.0  # what it learned speaks wherever the frozen run goes
     L = config.learner
     L.initiation_set = [InitiationState([0.0, 0.0, 0.14])]
     L.value_iteration_depth, L.episodes, L.episode_time_s = 0, 8, 2.0
@@ -99,7 +101,9 @@ def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
 
 
 def test_a_rule_is_judged_at_the_state_queried_not_at_its_stored_neighbour():
-    q = make_qfunction(without_strategies())
+    config = without_strategies()
+    config.learner.reach = 100.0  # the neighbour's values reach the query state
+    q = make_qfunction(config)
     stored = np.zeros(29)
     stored[2] = 0.10  # p_PO_z
     i, _ = q.index_for(stored)
@@ -133,6 +137,26 @@ def test_a_rule_steers_the_choice_but_does_not_leak_into_learned_values():
     # 1 + 0.9 · 100; the rule still makes close the choice at `after`.
     assert q.learned_values(i)[action_index("approach")] == pytest.approx(1.0)
     assert q.greedy(after) == close and q.q(after)[close] == pytest.approx(100.0)
+
+
+def test_learned_values_reach_only_so_far_and_the_rules_speak_beyond(tmp_path):
+    config = without_strategies()
+    assert config.learner.reach == 2.0 and config.learner.novelty_threshold == 1.0
+    q = make_qfunction(config)
+    stored = np.zeros(29)
+    stored[2] = 0.03  # p_PO_z, where the rule below holds
+    i, _ = q.index_for(stored)
+    q.assign(i, action_index("open"), 5.0)
+    q.inject(parse_rule("p_PO_z > 0.025", "close", 1.0))
+    near, far = stored.copy(), stored.copy()
+    near[0], far[0] = 0.015, 0.03  # p_PO_x: 1.5 and 3 scale units away
+    assert q.greedy(near) == action_index("open"), "within reach: what was learned there"
+    assert q.greedy(far) == action_index("close"), "beyond it: the rule alone"
+    q.save(tmp_path / "q.npz")
+    loaded = QFunction.load(tmp_path / "q.npz")
+    assert loaded.reach == 2.0 and loaded.greedy(far) == action_index("close")
+    with pytest.raises(ValueError, match="reach must be at least"):
+        QFunction(q.state_names, q.action_names, q.scales, 1.0, reach=0.5)
 
 
 def test_bad_rules_are_refused_with_the_name():
