@@ -233,6 +233,15 @@ from grasp.config import load_config
 from grasp.training import make_qfunction
 
 def rss_mb():
+    # The peak of this address space: VmHWM starts afresh at exec, where ru_maxrss carries
+    # over the peak of the process that started this one.
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
 config = load_config()
 config.learner.strategies = []
