@@ -202,8 +202,11 @@ def notes(evaluations):
         scripted = by.get(("scripted", obj, condition))
         if scripted:
             for key in ("lift", "shake"):
-                if e[f"{key}_ci95"][1] < scripted[f"{key}_success_rate"]:
+                ours, theirs = e[f"{key}_success_rate"], scripted[f"{key}_success_rate"]
+                if ours < theirs:
+                    apart = e[f"{key}_ci95"][1] < scripted[f"{key}_ci95"][0]
+                    how = ("the intervals do not overlap" if apart
+                           else "within the intervals, which overlap")
                     out.append(f"Below the scripted baseline: {key} on the {obj} ({condition})"
-                               f", {e[f'{key}_success_rate']:.0%} against "
-                               f"{scripted[f'{key}_success_rate']:.0%}.")
+                               f", {ours:.0%} against {theirs:.0%} ({how}).")
     return out

@@ -117,16 +117,13 @@ def _results_table(evaluations, targets):
     for e in evaluations:
         target = targets.get(f"{e['object']}/{e['condition']}") if e["policy"] == "learned" \
             else None
-        verdict = ""
-        if target:
-            lift_ok = e["lift_success_rate"] >= target["lift"]
-            shake_ok = target.get("shake") is None or e["shake_success_rate"] >= target["shake"]
-            wanted = f"lift ≥ {100 * target['lift']:.0f}%" + (
-                f", shake ≥ {100 * target['shake']:.0f}%" if target.get("shake") else "")
-            verdict = (f"<td class='{'met' if lift_ok and shake_ok else 'missed'}'>"
-                       f"{'met' if lift_ok and shake_ok else 'MISSED'} ({wanted})</td>")
-        else:
-            verdict = "<td></td>"
+        parts = []
+        for key in ("lift", "shake") if target else ():
+            if target.get(key) is not None:
+                ok = e[f"{key}_success_rate"] >= target[key]
+                parts.append(f"<span class='{'met' if ok else 'missed'}'>{key} ≥ "
+                             f"{100 * target[key]:.0f}%: {'met' if ok else 'MISSED'}</span>")
+        verdict = f"<td>{'; '.join(parts)}</td>"
         failed = f" ({e['failed_simulations']} failed)" if e.get("failed_simulations") else ""
         rows.append(f"<tr><td>{html.escape(e['object'])}</td><td>{e['condition']}</td>"
                     f"<td>{html.escape(e['policy'])}</td><td>{e['trials']}{failed}</td>"
