@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp.atomic import write_atomically
+from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
 from grasp.evaluation import GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate, run_trial, \
     trial_draws, trial_seed
@@ -98,8 +99,8 @@ def run_demo(out_dir, config_path=None, out=print):
     timing = {"episode_wall_s": float(np.mean([e["wall_s"] for e in episodes]))
               if episodes else 0.0,
               "steps_per_s": float(np.median(steps_per_s)),
-              "policy_states": len(q), "policy_query_ms": time_policy_query(q, episodes),
-              "quality_ms": time_quality(config, demo.train_object),
+              "policy_states": len(q), "policy_query_ms": time_policy_query(q),
+              "quality_ms": time_held_grasp_quality(config, demo.train_object),
               "training_s": training_s, "evaluation_s": evaluation_s,
               "machine": f"{platform.processor() or platform.machine()}, "
                          f"{os.cpu_count()} cores"}
@@ -152,7 +153,7 @@ def record_trial(config, name, policy, seed, html_path, condition="static"):
                                            "epsilon": epsilon}, rate)
 
 
-def time_policy_query(q, episodes, repeats=200):
+def time_policy_query(q, repeats=200):
     """Milliseconds per greedy query of the frozen policy, at stored states jittered off."""
     if len(q) == 0:
         return 0.0
@@ -163,13 +164,6 @@ def time_policy_query(q, episodes, repeats=200):
     for s in states:
         q.greedy(s)
     return 1000 * (time.perf_counter() - start) / repeats
-
-
-def time_quality(config, name):
-    """Milliseconds per grasp-quality computation of the scripted grasp held on `name`."""
-    from grasp.bench import time_held_grasp_quality
-
-    return time_held_grasp_quality(config, name)
 
 
 def headline(evaluations, q, episodes):

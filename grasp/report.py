@@ -137,7 +137,7 @@ def _results_table(evaluations, targets):
 def _timing_table(timing):
     rows = [("episode wall time (s), training, mean", f"{timing['episode_wall_s']:.2f}",
              PAPER["episode_wall_s"]),
-            ("plant steps per second (1 ms step, every system in place)",
+            ("plant steps per second (1 ms step, every system in place, a recorded trial)",
              f"{timing['steps_per_s']:.0f}", PAPER["steps_per_s"]),
             (f"policy query (ms) at {timing['policy_states']} states",
              f"{timing['policy_query_ms']:.3f}", PAPER["policy_query_ms"]),
