@@ -9,6 +9,7 @@ import math
 import sys
 
 from grasp.config import ConfigError, load_config
+from grasp.evaluation import CONDITIONS
 from grasp.objects import ObjectModelError, resolve_object
 from grasp.qfunction import PolicyFileError
 from grasp.report import ReportError
@@ -174,7 +175,7 @@ def make_parser():
     evaluation.add_argument("--trials", type=int, default=20)
     evaluation.add_argument("--seed", type=int, default=0)
     evaluation.add_argument("--json", default=None, help="write the results here")
-    evaluation.add_argument("--condition", choices=["static", "moving"], default="static",
+    evaluation.add_argument("--condition", choices=CONDITIONS, default="static",
                             help="static: the object at rest on the table; moving: it starts "
                                  "8 cm away and slides toward the hand at 0.1-0.3 m/s")
     evaluation.add_argument("--workers", type=int, default=None,

@@ -27,7 +27,7 @@ from grasp.evaluation import GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluat
     trial_draws, trial_seed
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
-from grasp.report import read_episodes, write_report
+from grasp.report import read_episodes, target_verdicts, write_report
 from grasp.training import train
 
 # Issue targets for the learned policy (lift, shake), by object/condition: printed beside
@@ -179,20 +179,18 @@ def headline(evaluations, q, episodes):
 
 
 def notes(evaluations):
-    """Plain statements of the targets missed and where the learned policy trails a baseline
-    beyond the intervals."""
+    """Plain statements of the targets missed and of where the learned policy trails the
+    scripted baseline (saying whether the intervals overlap)."""
     by = {(e["policy"], e["object"], e["condition"]): e for e in evaluations}
     out = []
     for (policy, obj, condition), e in by.items():
         if policy != "learned":
             continue
-        target = TARGETS.get(f"{obj}/{condition}")
-        if target:
-            for key in ("lift", "shake"):
-                if key in target and e[f"{key}_success_rate"] < target[key]:
-                    out.append(f"Target missed: {key} success of the learned policy on the "
-                               f"{obj} ({condition}) is {e[f'{key}_success_rate']:.0%}, the "
-                               f"target {target[key]:.0%}.")
+        for key, rate, met in target_verdicts(e, TARGETS.get(f"{obj}/{condition}")):
+            if not met:
+                out.append(f"Target missed: {key} success of the learned policy on the "
+                           f"{obj} ({condition}) is {e[f'{key}_success_rate']:.0%}, the "
+                           f"target {rate:.0%}.")
         scripted = by.get(("scripted", obj, condition))
         if scripted:
             for key in ("lift", "shake"):

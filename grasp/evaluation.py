@@ -179,6 +179,12 @@ def _uniform(generator, low, high):
 CONDITIONS = ("static", "moving")
 
 
+def check_condition(condition):
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; expected one of "
+                         f"{', '.join(CONDITIONS)}")
+
+
 @dataclass
 class TrialDraw:
     palm_offset_m: tuple
@@ -261,9 +267,7 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges):
     from pydrake.multibody.math import SpatialVelocity
     from pydrake.multibody.tree import SpatialInertia
 
-    if condition not in CONDITIONS:
-        raise ValueError(f"unknown condition {condition!r}; expected one of "
-                         f"{', '.join(CONDITIONS)}")
+    check_condition(condition)
     config = grasp.config
     context = grasp.diagram.CreateDefaultContext()
     plant, body = grasp.plant, grasp.object_body
@@ -398,9 +402,7 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
     from pydrake.common.yaml import yaml_dump_typed
 
     ranges = config.evaluation
-    if condition not in CONDITIONS:
-        raise ValueError(f"unknown condition {condition!r}; expected one of "
-                         f"{', '.join(CONDITIONS)}")
+    check_condition(condition)
     jobs = [(k, draw, trial_seed(seed, k), condition)
             for k, draw in enumerate(trial_draws(seed, trials, ranges))]
     if workers is None:
@@ -421,15 +423,11 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
         for job in jobs:
             report(_trial_job(job))
     else:
-        from grasp.training import WorkerDied, process_pool
-        from concurrent.futures.process import BrokenProcessPool
+        from grasp.training import process_pool, results_in_pool
 
         with process_pool(workers, _init_eval_worker, args) as pool:
-            try:
-                for record in pool.map(_trial_job, jobs):
-                    report(record)
-            except BrokenProcessPool as e:
-                raise WorkerDied(f"a worker process died ({e})") from None
+            for record in results_in_pool(pool, _trial_job, jobs):
+                report(record)
     return summarize(records, source.name, policy.name, condition, seed, ranges)
 
 

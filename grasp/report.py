@@ -112,17 +112,20 @@ def _percent(rate, interval):
             f"{100 * interval[1]:.0f})</span>")
 
 
+def target_verdicts(evaluation, target):
+    """[(lift or shake, the target rate, met)] of one evaluation against its target."""
+    return [(key, target[key], evaluation[f"{key}_success_rate"] >= target[key])
+            for key in ("lift", "shake") if target and target.get(key) is not None]
+
+
 def _results_table(evaluations, targets):
     rows = []
     for e in evaluations:
         target = targets.get(f"{e['object']}/{e['condition']}") if e["policy"] == "learned" \
             else None
-        parts = []
-        for key in ("lift", "shake") if target else ():
-            if target.get(key) is not None:
-                ok = e[f"{key}_success_rate"] >= target[key]
-                parts.append(f"<span class='{'met' if ok else 'missed'}'>{key} ≥ "
-                             f"{100 * target[key]:.0f}%: {'met' if ok else 'MISSED'}</span>")
+        parts = [f"<span class='{'met' if ok else 'missed'}'>{key} ≥ {100 * rate:.0f}%: "
+                 f"{'met' if ok else 'MISSED'}</span>"
+                 for key, rate, ok in target_verdicts(e, target)]
         verdict = f"<td>{'; '.join(parts)}</td>"
         failed = f" ({e['failed_simulations']} failed)" if e.get("failed_simulations") else ""
         rows.append(f"<tr><td>{html.escape(e['object'])}</td><td>{e['condition']}</td>"

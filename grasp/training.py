@@ -270,10 +270,10 @@ def process_pool(workers, initializer, initargs):
                                initializer=initializer, initargs=initargs)
 
 
-def map_in_pool(pool, function, jobs):
-    """Results in job order; a dead worker raises WorkerDied at once."""
+def results_in_pool(pool, function, jobs):
+    """Results in job order, each as it arrives; a dead worker raises WorkerDied at once."""
     try:
-        return list(pool.map(function, jobs))
+        yield from pool.map(function, jobs)
     except BrokenProcessPool as e:
         raise WorkerDied(f"a worker process died ({e})") from None
 
@@ -292,7 +292,7 @@ class Runner:
     def map(self, function, jobs):
         if self.pool is None:
             return [function(job) for job in jobs]
-        return map_in_pool(self.pool, function, jobs)
+        return list(results_in_pool(self.pool, function, jobs))
 
     def close(self):
         if self.pool is not None:
