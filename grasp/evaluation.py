@@ -232,27 +232,27 @@ class TableDrive:
         self.table_friction = combined_friction(inspector, table, grasp.object_geometries()[0])
         com = grasp.object_body.default_com()
         self._p_BoBq_B = np.array([com[0], com[1], grasp.object_corners_B[:, 2].min()])
-        self._start = self._com_xy(context)
+        self._start = self._com_motion(context)[0]
         self.driving = True
 
-    def _com_xy(self, context):
-        _, p, _ = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
+    def _com_motion(self, context):
+        """The object's centre of mass: horizontal position and velocity."""
+        _, p, v = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
                                 self.grasp.object_body.default_com())
-        return p[:2].copy()
+        return p[:2].copy(), v[:2].copy()
 
     def forces(self, context):
         """The force list for the next control period (empty once the drive has stopped)."""
-        if self.driving:
-            touched = self.grasp.diagram.GetOutputPort("contact_flags").Eval(context).any()
-            gone = np.linalg.norm(self._com_xy(context) - self._start)
-            self.driving = not touched and gone < self._limit
         if not self.driving:
             return []
-        _, _, v = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
-                                self.grasp.object_body.default_com())
+        p, v = self._com_motion(context)
+        touched = self.grasp.diagram.GetOutputPort("contact_flags").Eval(context).any()
+        self.driving = not touched and np.linalg.norm(p - self._start) < self._limit
+        if not self.driving:
+            return []
         wanted = self._speed * self._toward
         f_xy = self._mass * (self.table_friction * 9.81 * self._toward
-                             + self.GAIN_PER_S * (wanted - v[:2]))
+                             + self.GAIN_PER_S * (wanted - v))
         push = ExternallyAppliedSpatialForce()
         push.body_index = self.grasp.object_body.index()
         push.p_BoBq_B = self._p_BoBq_B
