@@ -93,7 +93,7 @@ def _eval(args):
         if args.workers < 0:
             raise ConfigError(f"--workers must be at least 0, got {args.workers}")
         config.evaluation.workers = args.workers
-    policy = make_policy(args.policy)
+    policy = make_policy(args.policy, config)
     result = evaluate(config, source, policy, args.trials, args.seed, args.condition)
     print(f"{source.name}, {policy.name}: lift {result['lift_success_rate']:.0%} "
           f"(95% {result['lift_ci95'][0]:.0%}–{result['lift_ci95'][1]:.0%}), shake "
@@ -108,7 +108,7 @@ def _eval(args):
 def _demo(args):
     from grasp.demo import run_demo
 
-    run_demo(args.out, config_path=args.config)
+    run_demo(args.out, config_path=args.config, quick=args.quick)
     return 0
 
 
@@ -169,7 +169,8 @@ def make_parser():
                     "section); the policy runs its episode; then the palm lifts and the object "
                     "is pushed along ±x, ±y, ±z (10 m/s² x its mass).")
     evaluation.add_argument("--policy", required=True,
-                            help="a policy file (.npz from grasp train), or scripted, random")
+                            help="a policy file (.npz from grasp train), or scripted, random, "
+                                 "rules (the config's strategy rules alone, untrained)")
     evaluation.add_argument("--object", default="box",
                             help="a shipped object (box, mug, banana) or an SDF path")
     evaluation.add_argument("--trials", type=int, default=20)
@@ -185,11 +186,17 @@ def make_parser():
 
     demo = sub.add_parser(
         "demo", help="the main job on built-in defaults",
-        description="Trains on the box from the initiation set, freezes the policy, evaluates "
-                    "it and the scripted and random baselines on box, mug and banana (static "
-                    "and moving), records a trial on each object and writes DIR/index.html, "
-                    "DIR/policy.npz and the results under DIR.")
-    demo.add_argument("--out", default="reports/demo")
+        description="Trains on the box from the initiation set with the strategy rules and "
+                    "without them, freezes both policies, evaluates them beside the rules "
+                    "alone and the scripted and random baselines on box, mug and banana "
+                    "(static and moving) on the same draws, records a trial on each object and "
+                    "writes DIR/index.html, DIR/policy.npz, DIR/policy_alone.npz and the "
+                    "results under DIR.")
+    demo.add_argument("--out", default="reports/demo",
+                      help="the run's folder (default: %(default)s)")
+    demo.add_argument("--quick", action="store_true",
+                      help="the same steps with short training and a few trials, for a first "
+                           "look (a few minutes; the page says so)")
     demo.add_argument("--config", default=None,
                       help="YAML over the committed defaults (sections learner, demo, ...)")
     demo.set_defaults(run=_demo)

@@ -19,6 +19,9 @@ CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
 
 
+GRASP_TESTS = ("none", "lift", "shake")
+
+
 class ConfigError(ValueError):
     """A configuration value is missing, malformed or out of range."""
 
@@ -106,6 +109,7 @@ class InitiationState:
     palm_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.12])
     wrist_rad: float = 0.0
     posture: str = "open"
+    object_yaw_rad: float = 0.0  # the object turned about the vertical through its origin
 
 
 @dataclass
@@ -130,6 +134,15 @@ class LearnerConfig:
     """Training: value iteration from the initiation set, then SARSA episodes."""
 
     exploration: float = 0.1  # ε of ε-greedy
+    # An exploratory action is held for this many decisions on average (1: the paper's
+    # ε-greedy, one decision): approaching or closing takes many decisions in a row.
+    exploration_hold: float = 1.0
+    # Training adds c / sqrt(1 + tries) to the value of each action before choosing, so that
+    # actions little tried where it is get tried (0: the paper's ε-greedy alone).
+    exploration_bonus: float = 0.0
+    # Every training episode's first decision explores (a uniform action, held as above), so
+    # that every action is tried from the starts (the paper: ε-greedy there too).
+    exploring_starts: bool = False
     learning_rate: float = 0.2  # α
     discount: float = 0.9  # γ
     # States are compared after dividing by these scales; h is in those scaled units.
@@ -139,6 +152,11 @@ class LearnerConfig:
     # the states of a thin banana lie 2-5 units from any stored one: with no limit the box's
     # "close" reached them and overrode the pinch (banana lift 70%; within 2 units: 100%).
     reach: float = 2.0
+    # Values are read from the nearest stored state (1, the paper), or averaged over this many
+    # nearest within reach, weighted by a Gaussian of the distance (kernel_width, scaled
+    # units) and by how often each action was tried there.
+    neighbours: int = 1
+    kernel_width: float = 1.0
     scale_position_m: float = 0.01
     scale_velocity_m_per_s: float = 0.05
     scale_angle_rad: float = 0.3
@@ -152,9 +170,31 @@ class LearnerConfig:
     workers: int = 0  # processes; 0 means one per CPU core
     checkpoint_every: int = 10
     seed: int = 0
+    # At the start and at every checkpoint the frozen greedy policy is tried on this many
+    # validation trials (0: none), drawn from the evaluation's ranges with their own seed,
+    # the same draws each time; a learning curve in grasps (DIR/validation.jsonl).
+    validation_trials: int = 0
+    validation_seed: int = 7
     # An episode ends when the object's centre of mass has moved this far across the table.
     knocked_away_m: float = 0.10
     initiation_set: list[InitiationState] = field(default_factory=_default_initiation_set)
+    # SARSA episodes start from the initiation set in turn (the paper), or, with `start_draws`,
+    # each from a start drawn like an evaluation trial's (palm offset, object yaw, mass,
+    # friction: the `evaluation` ranges) with the episode's own seed.
+    start_draws: bool = False
+    # Credit for the delayed grasp reward. The paper: one-step SARSA targets, replayed in
+    # episode order. `replay_backward` replays an episode from its end, so that its last
+    # reward reaches its first decision at once; `trace_decay` (λ) takes λ-returns as targets
+    # (0: one-step, 1: the whole return).
+    replay_backward: bool = False
+    trace_decay: float = 0.0
+    # The paper pays Rq, and ends the episode, at the first grasp (epsilon > 0, the object not
+    # leaving the palm). With "lift" that grasp earns Rq only if it holds: the action that
+    # made it goes on briefly, then the hand keeps its finger targets and lifts 6 cm; with
+    # "shake" it is also pushed along ±x, ±y, ±z (0.2 s each): the evaluation's test, in brief.
+    grasp_test: str = "none"
+    # Training may simulate at a coarser plant step than evaluation (0: plant.time_step).
+    time_step_s: float = 0.0
     strategies: list[StrategyRule] = field(default_factory=list)
 
 
@@ -187,8 +227,10 @@ class DemoConfig:
     train_object: str = "box"
     objects: list[str] = field(default_factory=lambda: ["box", "mug", "banana"])
     conditions: list[str] = field(default_factory=lambda: ["static", "moving"])
-    trials: int = 20  # per object and condition, the learned policy
-    baseline_trials: int = 20  # the same, scripted and random
+    # Trials per object and condition: every policy at rest; the learned policy (which has
+    # targets there) moving; the others, moving, `moving_trials`.
+    trials: int = 20
+    moving_trials: int = 10
     seed: int = 1
 
 
@@ -243,6 +285,9 @@ def validate(config: GraspConfig) -> GraspConfig:
     _validate_learner(config)
     _validate_evaluation(config.evaluation)
     _validate_demo(config.demo)
+    if config.learner.validation_trials > 0 and config.learner.validation_seed == config.demo.seed:
+        raise ConfigError(f"learner.validation_seed must differ from demo.seed (both "
+                          f"{config.demo.seed}): the validation set is never the test's")
     s = config.scene
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
@@ -265,18 +310,33 @@ def validate(config: GraspConfig) -> GraspConfig:
 
 def _validate_learner(config: GraspConfig):
     L = config.learner
-    for name in ("exploration", "learning_rate", "discount"):
+    for name in ("exploration", "learning_rate", "discount", "trace_decay"):
         value = getattr(L, name)
         if not (math.isfinite(value) and 0 <= value <= 1):
             raise ConfigError(f"learner.{name} must be in [0, 1], got {value!r}")
+    if not (math.isfinite(L.exploration_bonus) and L.exploration_bonus >= 0):
+        raise ConfigError(f"learner.exploration_bonus must be a number >= 0, got "
+                          f"{L.exploration_bonus!r}")
+    if not (math.isfinite(L.exploration_hold) and L.exploration_hold >= 1):
+        raise ConfigError(f"learner.exploration_hold must be a number >= 1, got "
+                          f"{L.exploration_hold!r}")
+    if L.grasp_test not in GRASP_TESTS:
+        raise ConfigError(f"learner.grasp_test must be one of {', '.join(GRASP_TESTS)}, got "
+                          f"{L.grasp_test!r}")
+    if not (L.time_step_s == 0 or (math.isfinite(L.time_step_s) and L.time_step_s > 0)):
+        raise ConfigError(f"learner.time_step_s must be 0 (the plant's) or positive, got "
+                          f"{L.time_step_s!r}")
     if not L.reach >= L.novelty_threshold:
         raise ConfigError(f"learner.reach must be at least learner.novelty_threshold "
                           f"({L.novelty_threshold}), got {L.reach}")
     for name in ("novelty_threshold", "scale_position_m", "scale_velocity_m_per_s",
-                 "scale_angle_rad", "scale_joint_rad", "episode_time_s", "knocked_away_m"):
+                 "scale_angle_rad", "scale_joint_rad", "episode_time_s", "knocked_away_m",
+                 "kernel_width"):
         _check_positive(f"learner.{name}", getattr(L, name))
     for name, low in (("value_iteration_depth", 0), ("episodes", 0), ("episodes_per_round", 1),
-                      ("workers", 0), ("checkpoint_every", 1), ("seed", 0)):
+                      ("neighbours", 1),
+                      ("workers", 0), ("checkpoint_every", 1), ("seed", 0),
+                      ("validation_trials", 0), ("validation_seed", 0)):
         if getattr(L, name) < low:
             raise ConfigError(f"learner.{name} must be at least {low}, got {getattr(L, name)}")
     if not L.initiation_set:
@@ -315,7 +375,7 @@ def _validate_evaluation(e: EvaluationConfig):
 
 
 def _validate_demo(d: DemoConfig):
-    for name in ("trials", "baseline_trials"):
+    for name in ("trials", "moving_trials"):
         if getattr(d, name) < 1:
             raise ConfigError(f"demo.{name} must be at least 1, got {getattr(d, name)}")
     if not d.objects:

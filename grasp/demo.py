@@ -1,18 +1,25 @@
-"""`grasp demo`: train on the box, freeze, evaluate on box, mug and banana, write the report.
+"""`grasp demo`: train on the box, freeze, compare five policies on box, mug and banana.
 
 Steps, all into DIR (default reports/demo):
-1. training on the box from the initiation set (grasp.training.train): DIR/policy.npz,
-   DIR/episodes.jsonl, DIR/config.yaml;
-2. the frozen greedy policy, the scripted and the random baselines, each on every object and
-   condition of `demo` in the config, the same seeded trials for all: DIR/eval/*.json;
-3. a meshcat recording of trial 0 of the learned policy on each object (static), and on the
-   first object moving, with the grasp quality of each decision: DIR/<object>.html,
-   DIR/<object>_moving.html;
-4. timings measured in this run: DIR/summary.json; then the page: DIR/index.html
+1. training on the box from the initiation set with the config's strategy rules
+   (grasp.training.train): DIR/policy.npz, DIR/episodes.jsonl, DIR/config.yaml,
+   DIR/validation.jsonl (the frozen policy on a validation set at every checkpoint);
+2. the same training with no strategy rules at all, the paper's learner alone:
+   DIR/policy_alone.npz, DIR/episodes_alone.jsonl, DIR/config_alone.yaml,
+   DIR/validation_alone.jsonl;
+3. the ablation: `learned` (rules and training), `learned-alone`, `rules` (the strategies
+   alone, untrained), `scripted` and `random`, each on every object and condition of `demo`,
+   the same seeded draws for all: DIR/eval/<policy>_<object>_<condition>.json, and for the
+   pairs that matter the draws won and lost and an exact sign test;
+4. a meshcat recording of trial 0 of the learned policy on each object (static), and on the
+   first object moving: DIR/<object>.html, DIR/<object>_moving.html;
+5. timings measured in this run: DIR/summary.json; then the page: DIR/index.html
    (grasp.report, which `grasp report DIR` reruns from these files alone).
 """
 
+import copy
 import json
+import math
 import os
 import platform
 import time
@@ -23,42 +30,97 @@ import numpy as np
 from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
-from grasp.evaluation import GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate, run_trial, \
-    trial_draws, trial_seed
+from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate,
+                              rules_policy, run_trial, trial_draws, trial_seed)
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
 from grasp.report import read_episodes, target_verdicts, write_report
-from grasp.training import train
+from grasp.significance import paired_comparison, pooled
+from grasp.training import RunFiles, train
 
-# Issue targets for the learned policy (lift, shake), by object/condition: printed beside
-# the results, never used to change them.
-TARGETS = {"box/static": {"lift": 0.95, "shake": 0.90},
-           "mug/static": {"lift": 0.95, "shake": 0.90},
-           "banana/static": {"lift": 0.90, "shake": 0.80},
-           "box/moving": {"lift": 0.80}, "mug/moving": {"lift": 0.80},
-           "banana/moving": {"lift": 0.80}}
+POLICIES = ("learned", "learned-alone", "rules", "scripted", "random")
+ALONE_FILES = RunFiles.named("alone")
+# Issue targets by policy and object/condition (lift, shake): printed beside the results,
+# never used to change them.
+TARGETS = {
+    "learned": {"box/static": {"lift": 0.95, "shake": 0.90},
+                "mug/static": {"lift": 0.95, "shake": 0.90},
+                "banana/static": {"lift": 0.90, "shake": 0.80},
+                "box/moving": {"lift": 0.80}, "mug/moving": {"lift": 0.80},
+                "banana/moving": {"lift": 0.80}},
+    "learned-alone": {"box/static": {"lift": 0.90}, "mug/static": {"lift": 0.80}},
+}
+# The comparisons that say what learning buys: (first, second), on the same draws.
+PAIRS = (("learned", "rules"), ("learned-alone", "scripted"), ("learned", "scripted"))
+
+# `grasp demo --quick`: the same steps, small (a first look, not results).
+QUICK = {"episodes": 8, "episodes_per_round": 4, "value_iteration_depth": 1,
+         "initiation_states": 2, "checkpoint_every": 8, "validation_trials": 2,
+         "trials": 2, "moving_trials": 1}
 
 
-def run_demo(out_dir, config_path=None, out=print):
+def alone_config(config):
+    """The paper's learner alone: no strategy rules. `reach` is there to let the rules speak
+    beyond what was learned; with no rules, the learned values are read at any distance."""
+    alone = copy.deepcopy(config)
+    alone.learner.strategies = []
+    alone.learner.reach = math.inf
+    return alone
+
+
+def make_quick(config):
+    """Shrinks training and trials for a first look (`--quick`)."""
+    L, d = config.learner, config.demo
+    L.episodes, L.episodes_per_round = QUICK["episodes"], QUICK["episodes_per_round"]
+    L.value_iteration_depth = min(L.value_iteration_depth, QUICK["value_iteration_depth"])
+    L.initiation_set = L.initiation_set[:QUICK["initiation_states"]]
+    L.checkpoint_every = QUICK["checkpoint_every"]
+    L.validation_trials = min(L.validation_trials, QUICK["validation_trials"])
+    d.trials, d.moving_trials = QUICK["trials"], QUICK["moving_trials"]
+    return config
+
+
+def trials_for(policy, condition, demo):
+    """Every policy runs `demo.trials` at rest; on the moving condition the learned policy
+    (which has targets there) runs as many, the others `demo.moving_trials`."""
+    if condition == "static" or policy == "learned":
+        return demo.trials
+    return demo.moving_trials
+
+
+def run_demo(out_dir, config_path=None, quick=False, out=print):
     started = time.perf_counter()
     out_dir = Path(out_dir)
     config = load_config(config_path)
+    if quick:
+        make_quick(config)
     demo = config.demo
     for name in demo.objects:
         resolve_object(name)  # a bad name stops here, before any work
     config.scene.object = demo.train_object
-    out(f"[1/4] training on {demo.train_object}: value iteration depth "
-        f"{config.learner.value_iteration_depth} from {len(config.learner.initiation_set)} "
-        f"starts, then {config.learner.episodes} episodes")
-    t0 = time.perf_counter()
-    q = train(config, out_dir, progress=lambda line: out(f"  {line}"))
-    training_s = time.perf_counter() - t0
-    q = QFunction.load(out_dir / "policy.npz")  # frozen: what a user would load
-    learned = GreedyPolicy(q, name="learned")
-    policies = [learned, ScriptedPolicy(), RandomPolicy()]
+    timing = {}
 
-    out(f"[2/4] evaluating {', '.join(p.name for p in policies)} on "
-        f"{', '.join(demo.objects)} ({', '.join(demo.conditions)}), seed {demo.seed}")
+    out(f"[1/5] training on {demo.train_object} with the strategy rules: "
+        f"{describe_training(config)}")
+    t0 = time.perf_counter()
+    train(config, out_dir, progress=lambda line: out(f"  {line}"))
+    timing["training_s"] = time.perf_counter() - t0
+    out(f"[2/5] training on {demo.train_object}, no strategy rules (learned alone): "
+        f"{describe_training(config)}")
+    t0 = time.perf_counter()
+    train(alone_config(config), out_dir, progress=lambda line: out(f"  {line}"),
+          files=ALONE_FILES)
+    timing["training_alone_s"] = time.perf_counter() - t0
+    # Frozen: what a user would load.
+    q = QFunction.load(out_dir / RunFiles().policy)
+    q_alone = QFunction.load(out_dir / ALONE_FILES.policy)
+    policies = {"learned": GreedyPolicy(q, name="learned"),
+                "learned-alone": GreedyPolicy(q_alone, name="learned-alone"),
+                "rules": rules_policy(config), "scripted": ScriptedPolicy(),
+                "random": RandomPolicy()}
+
+    out(f"[3/5] evaluating {', '.join(POLICIES)} on {', '.join(demo.objects)} "
+        f"({', '.join(demo.conditions)}), seed {demo.seed}")
     t0 = time.perf_counter()
     evaluations = []
     (out_dir / "eval").mkdir(parents=True, exist_ok=True)
@@ -66,20 +128,21 @@ def run_demo(out_dir, config_path=None, out=print):
         config.scene.object = name
         source = resolve_object(name)
         for condition in demo.conditions:
-            for policy in policies:
-                trials = demo.trials if policy is learned else demo.baseline_trials
-                result = evaluate(config, source, policy, trials, demo.seed, condition,
-                                  out=lambda line: None)
-                write_atomically(out_dir / "eval" / f"{policy.name}_{name}_{condition}.json",
+            for policy_name in POLICIES:
+                trials = trials_for(policy_name, condition, demo)
+                result = evaluate(config, source, policies[policy_name], trials, demo.seed,
+                                  condition, out=lambda line: None)
+                write_atomically(eval_path(out_dir, policy_name, name, condition),
                                  json.dumps(result, indent=1) + "\n")
                 evaluations.append(result)
-                out(f"  {name:7s} {condition:7s} {policy.name:9s} lift "
+                out(f"  {name:7s} {condition:7s} {policy_name:13s} lift "
                     f"{result['lift_success_rate']:4.0%}  shake "
                     f"{result['shake_success_rate']:4.0%}  ({trials} trials, "
                     f"{time.perf_counter() - t0:.0f} s)")
-    evaluation_s = time.perf_counter() - t0
+    timing["evaluation_s"] = time.perf_counter() - t0
+    comparisons = compare(evaluations)
 
-    out("[3/4] recording a trial of the learned policy on each object")
+    out("[4/5] recording a trial of the learned policy on each object")
     recordings, quality_trace, steps_per_s = [], None, []
     shots = [(name, "static") for name in demo.objects]
     if "moving" in demo.conditions:
@@ -87,31 +150,75 @@ def run_demo(out_dir, config_path=None, out=print):
     for name, condition in shots:
         config.scene.object = name
         file = f"{name}.html" if condition == "static" else f"{name}_{condition}.html"
-        record, trace, rate = record_trial(config, name, learned, demo.seed, out_dir / file,
-                                           condition)
+        record, trace, rate = record_trial(config, name, policies["learned"], demo.seed,
+                                           out_dir / file, condition)
         recordings.append(dict(record, object=name, condition=condition, file=file, trial=0))
         steps_per_s.append(rate)
         if condition == "static" and (quality_trace is None or name == demo.train_object):
             quality_trace = trace
 
-    out("[4/4] timing and the report")
-    episodes = read_episodes(out_dir / "episodes.jsonl")
-    timing = {"episode_wall_s": float(np.mean([e["wall_s"] for e in episodes]))
-              if episodes else 0.0,
-              "steps_per_s": float(np.median(steps_per_s)),
-              "policy_states": len(q), "policy_query_ms": time_policy_query(q),
-              "quality_ms": time_held_grasp_quality(config, demo.train_object),
-              "training_s": training_s, "evaluation_s": evaluation_s,
-              "machine": f"{platform.processor() or platform.machine()}, "
-                         f"{os.cpu_count()} cores"}
-    summary = {"headline": headline(evaluations, q, episodes), "evaluations":
-               [{k: v for k, v in e.items() if k != "per_trial"} for e in evaluations],
-               "targets": TARGETS, "recordings": recordings, "quality_trace": quality_trace,
-               "timing": timing, "notes": notes(evaluations)}
+    out("[5/5] timing and the report")
+    episodes = read_episodes(out_dir / RunFiles().log)
+    episodes_alone = read_episodes(out_dir / ALONE_FILES.log)
+    timing.update({
+        "episode_wall_s": float(np.mean([e["wall_s"] for e in episodes])) if episodes else 0.0,
+        "decisions_per_s": decisions_per_s(episodes + episodes_alone),
+        "steps_per_s": float(np.median(steps_per_s)),
+        "policy_states": len(q), "policy_query_ms": time_policy_query(q),
+        "quality_ms": time_held_grasp_quality(config, demo.train_object),
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"})
+    summary = {"headline": headline(evaluations, q, q_alone, episodes, episodes_alone),
+               "quick": quick,
+               "evaluations": [{k: v for k, v in e.items() if k != "per_trial"}
+                               for e in evaluations],
+               "comparisons": comparisons, "targets": TARGETS, "recordings": recordings,
+               "quality_trace": quality_trace, "timing": timing,
+               "notes": notes(evaluations, comparisons)}
+    timing["demo_s"] = time.perf_counter() - started
     write_atomically(out_dir / "summary.json", json.dumps(summary, indent=1) + "\n")
     page = write_report(out_dir)
-    out(f"wrote {page} and {out_dir / 'policy.npz'} in {time.perf_counter() - started:.0f} s")
+    out(f"wrote {page}, {out_dir / RunFiles().policy} and {out_dir / ALONE_FILES.policy} in "
+        f"{time.perf_counter() - started:.0f} s")
     return summary
+
+
+def describe_training(config):
+    L = config.learner
+    return (f"value iteration depth {L.value_iteration_depth} from {len(L.initiation_set)} "
+            f"starts, then {L.episodes} episodes")
+
+
+def eval_path(out_dir, policy, name, condition):
+    return Path(out_dir) / "eval" / f"{policy}_{name}_{condition}.json"
+
+
+def compare(evaluations):
+    """For each pair of PAIRS and each success (shake, lift): the draws won and lost and the
+    sign test, per object and condition, and pooled over all of them."""
+    by = {(e["policy"], e["object"], e["condition"]): e for e in evaluations}
+    cells = list(dict.fromkeys((e["object"], e["condition"]) for e in evaluations))
+    out = []
+    for first, second in PAIRS:
+        for key in ("shake", "lift"):
+            found = [(obj, condition, paired_comparison(
+                by[(first, obj, condition)]["per_trial"],
+                by[(second, obj, condition)]["per_trial"], key, first, second))
+                for obj, condition in cells
+                if (first, obj, condition) in by and (second, obj, condition) in by]
+            if found:
+                out.append({"first": first, "second": second, "key": key,
+                            "cells": [dict(c.as_dict(), object=obj, condition=condition)
+                                      for obj, condition, c in found],
+                            "pooled": pooled([c for _, _, c in found], first,
+                                             second).as_dict()})
+    return out
+
+
+def decisions_per_s(episodes):
+    """Decisions per second of training, per process: decisions over the episodes' own wall
+    time (the total across processes is this times the workers)."""
+    wall = sum(e["wall_s"] for e in episodes)
+    return sum(e["length"] for e in episodes) / wall if wall > 0 else 0.0
 
 
 def record_trial(config, name, policy, seed, html_path, condition="static"):
@@ -135,10 +242,10 @@ def record_trial(config, name, policy, seed, html_path, condition="static"):
         def reset(self, s):
             policy.reset(s)
 
-        def act(self, time_s, state):
+        def act(self, time_s, state, grasped=False):
             times.append(time_s)
             epsilon.append(float(epsilon_port.Eval(simulator.get_context())[0]))
-            return policy.act(time_s, state)
+            return policy.act(time_s, state, grasped)
 
     start = time.perf_counter()
     record = run_trial(grasp, simulator, Traced(), draw, config.evaluation,
@@ -166,33 +273,36 @@ def time_policy_query(q, repeats=200):
     return 1000 * (time.perf_counter() - start) / repeats
 
 
-def headline(evaluations, q, episodes):
-    by = {(e["policy"], e["object"], e["condition"]): e for e in evaluations}
-    parts = []
-    for (policy, obj, condition), e in by.items():
-        if policy == "learned":
-            parts.append(f"{obj} {condition}: lift {e['lift_success_rate']:.0%}, shake "
-                         f"{e['shake_success_rate']:.0%}")
-    grasps = sum(bool(e["grasped"]) for e in episodes)
-    return (f"Trained on the box for {len(episodes)} episodes ({grasps} ending in a grasp), "
-            f"{len(q)} states stored; the frozen policy: " + "; ".join(parts) + ".")
+def headline(evaluations, q, q_alone, episodes, episodes_alone):
+    def results(policy):
+        return "; ".join(f"{e['object']} {e['condition']} {e['lift_success_rate']:.0%} / "
+                         f"{e['shake_success_rate']:.0%}"
+                         for e in evaluations if e["policy"] == policy)
+
+    def grasps(rows):
+        return sum(bool(e["grasped"]) for e in rows)
+
+    return (f"Trained on the box for {len(episodes)} episodes with the strategy rules "
+            f"({grasps(episodes)} ending in a grasp, {len(q)} states) and for "
+            f"{len(episodes_alone)} without them ({grasps(episodes_alone)}, {len(q_alone)} "
+            f"states). Frozen, lift / shake: learned {results('learned')}. Learned alone: "
+            f"{results('learned-alone')}.")
 
 
-def notes(evaluations):
-    """Plain statements of the targets missed and of where the learned policy trails the
-    scripted baseline (saying whether the intervals overlap)."""
+def notes(evaluations, comparisons):
+    """Plain statements of the targets missed, of where the learned policy trails the scripted
+    baseline (saying whether the intervals overlap), and of what the sign tests say."""
     by = {(e["policy"], e["object"], e["condition"]): e for e in evaluations}
     out = []
     for (policy, obj, condition), e in by.items():
-        if policy != "learned":
-            continue
-        for key, rate, met in target_verdicts(e, TARGETS.get(f"{obj}/{condition}")):
+        for key, rate, met in target_verdicts(e, TARGETS.get(policy, {}).get(
+                f"{obj}/{condition}")):
             if not met:
-                out.append(f"Target missed: {key} success of the learned policy on the "
+                out.append(f"Target missed: {key} success of the {policy} policy on the "
                            f"{obj} ({condition}) is {e[f'{key}_success_rate']:.0%}, the "
                            f"target {rate:.0%}.")
         scripted = by.get(("scripted", obj, condition))
-        if scripted:
+        if policy == "learned" and scripted:
             for key in ("lift", "shake"):
                 ours, theirs = e[f"{key}_success_rate"], scripted[f"{key}_success_rate"]
                 if ours < theirs:
@@ -201,4 +311,14 @@ def notes(evaluations):
                            else "within the intervals, which overlap")
                     out.append(f"Below the scripted baseline: {key} on the {obj} ({condition})"
                                f", {ours:.0%} against {theirs:.0%} ({how}).")
+    for c in comparisons:
+        if c["key"] != "shake":
+            continue
+        p = c["pooled"]
+        verdict = ("better" if p["won"] > p["lost"] and p["p_value"] < 0.05 else
+                   "worse" if p["lost"] > p["won"] and p["p_value"] < 0.05 else
+                   "not told apart from")
+        out.append(f"{c['first']} against {c['second']}, shake, all draws pooled: won "
+                   f"{p['won']}, lost {p['lost']} of {p['trials']} (sign test p = "
+                   f"{p['p_value']:.3g}): {verdict} {c['second']} at the 5% level.")
     return out

@@ -10,6 +10,7 @@ keep touching it.
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
@@ -18,19 +19,10 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
 from grasp import actions
 from grasp.contacts import combined_friction
+from grasp.reward import RQ
+from grasp.significance import wilson_interval
 from grasp.simulate import GraspProbe
 from grasp.state import object_motion
-
-
-def wilson_interval(successes: int, trials: int, z: float = 1.96):
-    """The Wilson score interval of a success rate (95% for z = 1.96)."""
-    if trials <= 0:
-        return (0.0, 1.0)
-    p = successes / trials
-    denominator = 1 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denominator
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 @dataclass
@@ -68,17 +60,25 @@ def _held(digits):
     return "thumb" in digits and len(digits) >= 2
 
 
-def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings()) -> Judgement:
-    """Runs the lift and the pushes from the simulator's current context."""
+def fix_action(grasp):
+    """How the judge drives a diagram whose `action` is an input: it fixes the input."""
+    port = grasp.diagram.GetInputPort("action")
+    return lambda context, action: port.FixValue(context, [float(action)])
+
+
+def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings(),
+                set_action=None) -> Judgement:
+    """Runs the lift and the pushes from the simulator's current context. `set_action(context,
+    index)` drives the hand (by default through the diagram's `action` input)."""
     context = simulator.get_mutable_context()
     diagram = grasp.diagram
-    action_port = diagram.GetInputPort("action")
+    set_action = set_action or fix_action(grasp)
     force_port = diagram.GetInputPort("external_forces")
     probe = GraspProbe(grasp)
     force_port.FixValue(context, [])
-    action_port.FixValue(context, [float(actions.action_index("lift"))])
+    set_action(context, actions.action_index("lift"))
     simulator.AdvanceTo(context.get_time() + settings.lift_time_s)
-    action_port.FixValue(context, [float(actions.action_index("hold"))])
+    set_action(context, actions.action_index("hold"))
     simulator.AdvanceTo(context.get_time() + settings.settle_time_s)
     sample = probe.sample(context, 0, "hold")
     clearance, digits = sample.object_clearance_m, sorted(sample.object_digits)
@@ -123,7 +123,7 @@ class ScriptedPolicy:
     def reset(self, seed):
         pass
 
-    def act(self, time_s, state):
+    def act(self, time_s, state, grasped=False):
         t = 0.0
         for name, duration in SCRIPTED_STEPS:
             t += duration
@@ -141,33 +141,59 @@ class RandomPolicy:
         from pydrake.common import RandomGenerator
         self._random = RandomGenerator(seed)
 
-    def act(self, time_s, state):
+    def act(self, time_s, state, grasped=False):
         return int(self._random() % len(actions.ACTION_NAMES))
 
 
 class GreedyPolicy:
-    """A frozen Q-function: the greedy action at the nearest stored state."""
+    """A frozen Q-function: the greedy action at the nearest stored state. Its episode ends at
+    its grasp, as a training episode does: from the first decision that earns Rq (epsilon > 0,
+    the object not leaving the palm) it keeps the action that made the grasp."""
 
     def __init__(self, q, name="learned"):
         self.q, self.name = q, name
+        self._last = self._kept = None
 
     def reset(self, seed):
-        pass
+        self._last = self._kept = None
 
-    def act(self, time_s, state):
-        return self.q.greedy(state)
+    def act(self, time_s, state, grasped=False):
+        if grasped and self._last is not None and self._kept is None:
+            self._kept = self._last
+        if self._kept is not None:
+            return self._kept
+        self._last = self.q.greedy(state)
+        return self._last
 
 
-def make_policy(spec: str):
-    """A baseline by name (`scripted`, `random`) or a saved policy file, frozen and greedy."""
+BASELINES = ("scripted", "random", "rules")
+
+
+def rules_policy(config):
+    """The strategy rules of the config alone, untrained: greedy on what they add."""
+    from grasp.training import make_qfunction
+
+    return GreedyPolicy(make_qfunction(config), name="rules")
+
+
+def make_policy(spec: str, config=None):
+    """A baseline by name (`scripted`, `random`, `rules`: the config's strategies alone) or a
+    saved policy file, frozen and greedy."""
     if spec == "scripted":
         return ScriptedPolicy()
     if spec == "random":
         return RandomPolicy()
+    if spec == "rules":
+        from grasp.config import load_config
+
+        return rules_policy(config or load_config())
     from grasp.actions import ACTION_NAMES
-    from grasp.qfunction import QFunction
+    from grasp.qfunction import QFunction, PolicyFileError
     from grasp.state import STATE_NAMES
 
+    if not Path(spec).exists():
+        raise PolicyFileError(f"{spec}: no such policy file; expected {', '.join(BASELINES)} "
+                              "or a policy file (.npz from grasp train)")
     q = QFunction.load(spec, expect_state_names=STATE_NAMES, expect_action_names=ACTION_NAMES)
     return GreedyPolicy(q, name=str(spec))
 
@@ -189,8 +215,8 @@ def check_condition(condition):
 class TrialDraw:
     palm_offset_m: tuple
     yaw_rad: float
-    mass_scale: float
-    friction: float = 0.8  # between the hand and the object
+    mass_scale: float = 1.0
+    friction: float = None  # between the hand and the object; None: the models' own
     direction_rad: float = 0.0  # moving condition: where the object starts, seen from the spot
     speed_m_per_s: float = 0.0  # moving condition: how fast the table carries it
 
@@ -260,9 +286,10 @@ class TableDrive:
         return [push]
 
 
-def trial_start(grasp, draw: TrialDraw, condition, ranges):
-    """The diagram context a trial starts from: the object turned, weighted and given its
-    friction (and, moving, set off and sliding), the hand open at the drawn palm start."""
+def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, posture="open"):
+    """The diagram context a trial (or a training episode) starts from: the object turned,
+    weighted and given its friction (and, moving, set off and sliding), the hand at rest at
+    the drawn palm start, its wrist and fingers as given."""
     from pydrake.math import RigidTransform
     from pydrake.multibody.math import SpatialVelocity
     from pydrake.multibody.tree import SpatialInertia
@@ -288,9 +315,11 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges):
     M = body.CalcSpatialInertiaInBodyFrame(plant_context)
     body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia(
         M.get_mass() * draw.mass_scale, M.get_com(), M.get_unit_inertia()))
-    grasp.set_hand_object_friction(context, draw.friction)
+    if draw.friction is not None:
+        grasp.set_hand_object_friction(context, draw.friction)
     x, y = config.scene.object_xy_m
-    grasp.set_hand_start(context, np.array([x, y, 0.0]) + draw.palm_offset_m, 0.0, "open")
+    grasp.set_hand_start(context, np.array([x, y, 0.0]) + draw.palm_offset_m, wrist_rad,
+                         posture)
     return context
 
 
@@ -313,6 +342,7 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
     force_port.FixValue(live, [])
     state_port = grasp.diagram.GetOutputPort("state")
     epsilon_port = grasp.diagram.GetOutputPort("epsilon")
+    terms_port = grasp.diagram.GetOutputPort("reward_terms")
     probe = GraspProbe(grasp)
     policy.reset(seed)
     dt = grasp.config.decision_period_s
@@ -339,7 +369,9 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
                     time_to_grasp = t_end
                 deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)
             if k < steps:
-                action_port.FixValue(live, [float(policy.act(k * dt, state_port.Eval(live)))])
+                grasped = k > 0 and terms_port.Eval(live)[RQ] > 0
+                action = policy.act(k * dt, state_port.Eval(live), grasped)
+                action_port.FixValue(live, [float(action)])
         record.update(epsilon_at_end=float(epsilon_port.Eval(live)[0]),
                       segments_in_contact=int(grasp.diagram.GetOutputPort(
                           "segments_in_contact").Eval(live)[0]))
@@ -391,6 +423,17 @@ def trial_draws(seed, trials, ranges):
 
 def trial_seed(seed, trial):
     return seed * 100003 + trial
+
+
+# Evaluation seeds lie below 2^31; the starts training draws come from seeds at or above it,
+# so no training episode ever starts from a draw of an evaluation or validation set.
+TRAINING_DRAW_SEEDS = 2**31
+
+
+def training_draw(seed, episode, ranges) -> TrialDraw:
+    """The start of training episode `episode`, drawn like a trial's from the ranges."""
+    (draw,) = trial_draws(TRAINING_DRAW_SEEDS + trial_seed(seed, episode) % 2**31, 1, ranges)
+    return draw
 
 
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,

@@ -28,7 +28,8 @@ class PolicyFileError(ValueError):
 
 class QFunction:
     def __init__(self, state_names, action_names, scales, novelty_threshold, *,
-                 initial_value=0.0, rebuild_every=128, metadata=None, reach=np.inf):
+                 initial_value=0.0, rebuild_every=128, metadata=None, reach=np.inf,
+                 neighbours=1, kernel_width=1.0):
         self.state_names = tuple(state_names)
         self.action_names = tuple(action_names)
         self.scales = np.asarray(scales, dtype=float)
@@ -43,6 +44,14 @@ class QFunction:
             raise ValueError(f"reach must be at least the novelty threshold "
                              f"{novelty_threshold}, got {reach}")
         self.reach = float(reach)
+        # How values are read (see `learned`): from the nearest stored state (1, the paper),
+        # or averaged over the k nearest within reach, weighted by a Gaussian of their
+        # distance (`kernel_width`, scaled units) and by how often each action was tried.
+        if int(neighbours) < 1 or not kernel_width > 0:
+            raise ValueError(f"neighbours must be at least 1 and kernel_width positive, got "
+                             f"{neighbours} and {kernel_width}")
+        self.neighbours = int(neighbours)
+        self.kernel_width = float(kernel_width)
         self.initial_value = float(initial_value)
         self.rebuild_every = int(rebuild_every)
         self.metadata = dict(metadata or {})
@@ -114,6 +123,41 @@ class QFunction:
                 best, best_distance = self._tree_size + k, distance
         return best, best_distance
 
+    def _k_nearest_scaled(self, x, k):
+        """(indices, scaled distances) of the k nearest stored states, nearest first."""
+        indices, distances = np.zeros(0, dtype=int), np.zeros(0)
+        if self._tree is not None:
+            d, i = self._tree.query(x, k=min(k, self._tree_size))
+            indices, distances = np.atleast_1d(i), np.atleast_1d(d)
+        if self._tree_size < self._size:
+            tail = self._scaled[self._tree_size:self._size]
+            squared = self._squared_norms[self._tree_size:self._size] - 2.0 * (tail @ x) + x @ x
+            indices = np.concatenate([indices, np.arange(self._tree_size, self._size)])
+            distances = np.concatenate([distances, np.sqrt(np.maximum(squared, 0.0))])
+        order = np.argsort(distances, kind="stable")[:k]
+        return indices[order], distances[order]
+
+    def _kernel_values(self, state):
+        """Per action, the visit- and distance-weighted average of the learned values of the
+        k nearest stored states within reach (the initial value where none tried it), and
+        the distance-weighted count of those tries."""
+        indices, distances = self._k_nearest_scaled(self.scale(state), self.neighbours)
+        near = distances <= self.reach
+        indices, distances = indices[near], distances[near]
+        kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)[:, None]
+        weights = kernel * self._visits[indices]
+        total = weights.sum(axis=0)
+        learned = self._values[indices] - self._bonus[indices]
+        average = (weights * learned).sum(axis=0) / np.where(total > 0, total, 1.0)
+        return np.where(total > 0, average, self.initial_value), total
+
+    def tries(self, index, state):
+        """How often each action has been tried at `state` (at its stored state `index`; with
+        several neighbours, around it, weighted by distance): training's exploration reads it."""
+        if self.neighbours > 1:
+            return self._kernel_values(state)[1]
+        return self._visits[index].astype(float)
+
     def add(self, state, values=None):
         """Stores a state (with the initial values, or the given ones); returns its index."""
         x = self.scale(state)
@@ -176,14 +220,23 @@ class QFunction:
         """Q(state, ·) read at stored state `index`: its learned values, with the rules judged
         at `state` in place of the ones judged where the neighbour lies. A rule's region so has
         a sharp edge even where the stored states are sparse (an unseen object, a new angle):
-        "near the object, prefer close" holds near the object, not near the nearest memory."""
-        return self._values[index] - self._bonus[index] + self.rule_bonus(state)
+        "near the object, prefer close" holds near the object, not near the nearest memory.
+        (With several neighbours, the learned values are read around `state` itself.)"""
+        return self.bootstrap(index, state) + self.rule_bonus(state)
+
+    def bootstrap(self, index, state):
+        """The learned values a target reads at `state`, aliased by stored state `index`."""
+        if self.neighbours > 1:
+            return self._kernel_values(state)[0]
+        return self._values[index] - self._bonus[index]
 
     def q_near(self, index, distance, state):
         """Q(state, ·) given its nearest stored state and the distance to it: that state's
         learned values if it is within reach, else the initial values; the rules judged at
         state."""
-        if index < 0 or distance > self.reach:
+        if self.neighbours == 1 and (index < 0 or distance > self.reach):
+            return np.full(len(self.action_names), self.initial_value) + self.rule_bonus(state)
+        if index < 0:
             return np.full(len(self.action_names), self.initial_value) + self.rule_bonus(state)
         return self.q_at(index, state)
 
@@ -202,11 +255,12 @@ class QFunction:
         return self._values[index] - self._bonus[index]
 
     def learned(self, state):
-        """The learned values at the nearest stored state (the initial values when empty)."""
+        """The learned values at the nearest stored state (the initial values when empty);
+        with several neighbours, their average around `state`."""
         index, _ = self.nearest(state)
         if index < 0:
             return np.full(len(self.action_names), self.initial_value)
-        return self.learned_values(index)
+        return self.bootstrap(index, state)
 
     # Training works on the learned values alone: targets bootstrap from them and updates move
     # them, so a rule's amount shifts the choice of action without leaking, discounted, into
@@ -233,6 +287,7 @@ class QFunction:
             "action_names": list(self.action_names), "scales": self.scales.tolist(),
             "novelty_threshold": self.novelty_threshold, "initial_value": self.initial_value,
             "reach": self.reach if np.isfinite(self.reach) else None,
+            "neighbours": self.neighbours, "kernel_width": self.kernel_width,
             "rebuild_every": self.rebuild_every, "size": self._size, "config": self.metadata,
             "strategies": [{"where": r.where, "prefer": self.action_names[r.action],
                             "by": r.amount} for r in self.rules],
@@ -266,6 +321,8 @@ class QFunction:
         q = cls(metadata["state_names"], metadata["action_names"], metadata["scales"],
                 metadata["novelty_threshold"], initial_value=metadata["initial_value"],
                 reach=np.inf if metadata.get("reach") is None else metadata["reach"],
+                neighbours=metadata.get("neighbours", 1),
+                kernel_width=metadata.get("kernel_width", 1.0),
                 rebuild_every=metadata["rebuild_every"], metadata=metadata["config"])
         states, values, visits = arrays["states"], arrays["values"], arrays["visits"]
         bonus = arrays["bonus"]

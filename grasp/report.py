@@ -11,6 +11,8 @@ import html
 import json
 from pathlib import Path
 
+import numpy as np
+
 from grasp.atomic import write_atomically
 
 # The paper's figures (2.6 GHz quad-core): SPEC "Results to reproduce and beat".
@@ -45,10 +47,13 @@ def read_episodes(path: Path) -> list:
 
 
 # --- images -------------------------------------------------------------------------------
-def svg_plot(series, x_label, y_label, title, width=640, height=300):
-    """A line plot as SVG text. series: [(label, xs, ys, colour)], the first on the left axis,
-    a second (if any) scaled to its own range and labelled on the right."""
-    left, right, top, bottom = 60, 60 if len(series) > 1 else 20, 30, 45
+def svg_plot(series, x_label, y_label, title, width=640, height=300, y_range=None):
+    """A line plot as SVG text. series: [(label, xs, ys, colour)]. With `y_range` (low, high)
+    every series shares the left axis; without, the first is on the left axis and a second
+    (if any) is scaled to its own range and labelled on the right."""
+    own_axes = y_range is None
+    left, top, bottom = 60, 30, 45
+    right = 60 if own_axes and len(series) > 1 else 20
     w, h = width - left - right, height - top - bottom
     parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
              f'font-family="sans-serif" font-size="12">',
@@ -60,22 +65,27 @@ def svg_plot(series, x_label, y_label, title, width=640, height=300):
     x0, x1 = (min(all_x), max(all_x)) if all_x else (0.0, 1.0)
     x1 = x1 if x1 > x0 else x0 + 1.0
     for k, (label, xs, ys, colour) in enumerate(series):
-        finite = [y for y in ys if y is not None]
-        y0, y1 = (min(finite), max(finite)) if finite else (0.0, 1.0)
-        if y1 <= y0:
-            y0, y1 = y0 - 0.5, y1 + 0.5
+        if own_axes:
+            finite = [y for y in ys if y is not None]
+            y0, y1 = (min(finite), max(finite)) if finite else (0.0, 1.0)
+            if y1 <= y0:
+                y0, y1 = y0 - 0.5, y1 + 0.5
+        else:
+            y0, y1 = y_range
         points = " ".join(f"{left + w * (x - x0) / (x1 - x0):.1f},"
                           f"{top + h * (1 - (y - y0) / (y1 - y0)):.1f}"
                           for x, y in zip(xs, ys) if y is not None)
         parts.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.8" '
                      f'points="{points}"/>')
-        axis_x, anchor = (left - 6, "end") if k == 0 else (left + w + 6, "start")
-        for frac in (0.0, 0.5, 1.0):
-            value = y0 + frac * (y1 - y0)
-            parts.append(f'<text x="{axis_x}" y="{top + h * (1 - frac) + 4:.1f}" '
-                         f'text-anchor="{anchor}" fill="{colour}">{value:.3g}</text>')
-        parts.append(f'<text x="{left + 8 + 150 * k}" y="{top + 16}" fill="{colour}">'
-                     f'{html.escape(label)}</text>')
+        if own_axes or k == 0:
+            axis_x, anchor = (left - 6, "end") if k == 0 else (left + w + 6, "start")
+            tint = colour if own_axes else "black"
+            for frac in (0.0, 0.5, 1.0):
+                value = y0 + frac * (y1 - y0)
+                parts.append(f'<text x="{axis_x}" y="{top + h * (1 - frac) + 4:.1f}" '
+                             f'text-anchor="{anchor}" fill="{tint}">{value:.3g}</text>')
+        parts.append(f'<text x="{left + 8 + 150 * (k % 4)}" y="{top + 16 + 14 * (k // 4)}" '
+                     f'fill="{colour}">{html.escape(label)}</text>')
     for frac in (0.0, 0.5, 1.0):
         value = x0 + frac * (x1 - x0)
         parts.append(f'<text x="{left + w * frac:.1f}" y="{top + h + 16}" '
@@ -88,16 +98,39 @@ def svg_plot(series, x_label, y_label, title, width=640, height=300):
     return "\n".join(parts) + "\n"
 
 
-def learning_curve_svg(episodes):
-    xs = [e["episode"] for e in episodes]
-    returns = [e["return"] for e in episodes]
-    grasps, total = [], 0
-    for e in episodes:
-        total += bool(e["grasped"])
-        grasps.append(total)
-    return svg_plot([("return", xs, returns, "#1f77b4"), ("grasps so far", xs, grasps, "#d62728")],
-                    "training episode", "return (left), grasps (right)",
-                    "Learning curve on the box")
+RUN_COLOURS = {"learned": ("#1f77b4", "#9ecae1"), "learned-alone": ("#d62728", "#fc9272")}
+
+
+def learning_curve_svg(runs, window=20):
+    """The share of training episodes that ended in a grasp, over the last `window`, for each
+    run ({name: rows of episodes.jsonl})."""
+    series = []
+    for name, episodes in runs.items():
+        grasped = [bool(e["grasped"]) for e in episodes]
+        shares = [float(np.mean(grasped[max(0, k + 1 - window):k + 1]))
+                  for k in range(len(grasped))]
+        series.append((name, [e["episode"] for e in episodes], shares,
+                       RUN_COLOURS.get(name, ("#333333",))[0]))
+    return svg_plot(series, "training episode",
+                    f"share of the last {window} that grasped",
+                    "Training episodes ending in a grasp, on the box", y_range=(0.0, 1.0))
+
+
+def validation_svgs(curves):
+    """Two plots of the validation set's success: against training episodes, and against
+    training wall time. curves: {policy name: rows of validation.jsonl}."""
+    plots = []
+    for x_key, x_label in (("episodes", "training episodes"),
+                           ("training_wall_s", "training wall time (s)")):
+        series = []
+        for name, rows in curves.items():
+            dark, light = RUN_COLOURS.get(name, ("#333333", "#999999"))
+            xs = [r[x_key] for r in rows]
+            series.append((f"{name} lift", xs, [r["lift_success_rate"] for r in rows], dark))
+            series.append((f"{name} shake", xs, [r["shake_success_rate"] for r in rows], light))
+        plots.append(svg_plot(series, x_label, "success on the validation set",
+                              f"Validation success against {x_label}", y_range=(0.0, 1.0)))
+    return plots
 
 
 def quality_svg(trace):
@@ -121,8 +154,7 @@ def target_verdicts(evaluation, target):
 def _results_table(evaluations, targets):
     rows = []
     for e in evaluations:
-        target = targets.get(f"{e['object']}/{e['condition']}") if e["policy"] == "learned" \
-            else None
+        target = targets.get(e["policy"], {}).get(f"{e['object']}/{e['condition']}")
         parts = [f"<span class='{'met' if ok else 'missed'}'>{key} ≥ {100 * rate:.0f}%: "
                  f"{'met' if ok else 'MISSED'}</span>"
                  for key, rate, ok in target_verdicts(e, target)]
@@ -137,17 +169,38 @@ def _results_table(evaluations, targets):
             "<th>target</th></tr>\n" + "\n".join(rows) + "\n</table>")
 
 
+def _comparisons_table(comparisons):
+    rows = []
+    for c in comparisons:
+        cells = c["cells"] + [dict(c["pooled"], object="all pooled", condition="")]
+        for r in cells:
+            strong = r["p_value"] < 0.05
+            rows.append(f"<tr><td>{html.escape(c['first'])} vs {html.escape(c['second'])}</td>"
+                        f"<td>{c['key']}</td><td>{html.escape(r['object'])}</td>"
+                        f"<td>{r['condition']}</td><td>{r['trials']}</td><td>{r['won']}</td>"
+                        f"<td>{r['lost']}</td><td{' class=met' if strong else ''}>"
+                        f"{r['p_value']:.3g}</td></tr>")
+    return ("<table><tr><th>pair</th><th>success</th><th>object</th><th>condition</th>"
+            "<th>draws</th><th>won</th><th>lost</th><th>sign test p</th></tr>\n"
+            + "\n".join(rows) + "\n</table>")
+
+
 def _timing_table(timing):
     rows = [("episode wall time (s), training, mean", f"{timing['episode_wall_s']:.2f}",
              PAPER["episode_wall_s"]),
-            ("plant steps per second (1 ms step, every system in place, a recorded trial)",
-             f"{timing['steps_per_s']:.0f}", PAPER["steps_per_s"]),
+            ("decisions per second in training, per process",
+             f"{timing.get('decisions_per_s', 0.0):.0f}", "-"),
+            (f"plant steps per second ({timing.get('time_step_ms', 1):g} ms step, every system "
+             "in place, a recorded trial)", f"{timing['steps_per_s']:.0f}", PAPER["steps_per_s"]),
             (f"policy query (ms) at {timing['policy_states']} states",
              f"{timing['policy_query_ms']:.3f}", PAPER["policy_query_ms"]),
             ("grasp quality of a held grasp (ms)", f"{timing['quality_ms']:.2f}",
              PAPER["quality_ms"]),
-            ("training wall time (s)", f"{timing['training_s']:.0f}", "-"),
-            ("evaluation wall time (s)", f"{timing['evaluation_s']:.0f}", "-")]
+            ("training wall time (s), with the rules", f"{timing['training_s']:.0f}", "-"),
+            ("training wall time (s), learned alone",
+             f"{timing.get('training_alone_s', 0.0):.0f}", "-"),
+            ("evaluation wall time (s)", f"{timing['evaluation_s']:.0f}", "-"),
+            ("the whole demo (s)", f"{timing.get('demo_s', 0.0):.0f}", "-")]
     return ("<table><tr><th>figure</th><th>this run</th><th>the paper</th></tr>\n"
             + "\n".join(f"<tr><td>{a}</td><td>{b}</td><td>{c}</td></tr>" for a, b, c in rows)
             + "\n</table>")
@@ -167,15 +220,30 @@ def write_report(run_dir) -> Path:
                           f"writes (missing or malformed field {e})") from None
 
 
+# The demo's two training runs: their file names in the run folder.
+RUNS = {"learned": ("episodes.jsonl", "validation.jsonl"),
+        "learned-alone": ("episodes_alone.jsonl", "validation_alone.jsonl")}
+
+
 def _write_report(run: Path) -> Path:
     if not run.is_dir():
         raise ReportError(f"{run}: no such run directory")
     summary = _read_json(run / "summary.json")
-    episodes = read_episodes(run / "episodes.jsonl")
     config_text = (run / "config.yaml").read_text(encoding="utf-8") \
         if (run / "config.yaml").exists() else "(config.yaml missing)"
-    write_atomically(run / "learning_curve.svg", learning_curve_svg(episodes))
+    logs = {name: read_episodes(run / log) for name, (log, _) in RUNS.items()}
+    write_atomically(run / "learning_curve.svg",
+                     learning_curve_svg({k: v for k, v in logs.items() if v}))
+    curves = {name: read_episodes(run / validation) for name, (_, validation) in RUNS.items()}
+    curves = {k: v for k, v in curves.items() if v}
+    images = ['<p><img src="learning_curve.svg" alt="training episodes ending in a grasp"></p>']
+    if curves:
+        for name, svg in zip(("validation_episodes.svg", "validation_time.svg"),
+                             validation_svgs(curves)):
+            write_atomically(run / name, svg)
+            images.append(f'<p><img src="{name}" alt="validation success"></p>')
     write_atomically(run / "quality.svg", quality_svg(summary["quality_trace"]))
+    images.append('<p><img src="quality.svg" alt="grasp quality over an episode"></p>')
     evaluations = summary["evaluations"]
     ranges = {}
     for e in evaluations:
@@ -188,6 +256,10 @@ def _write_report(run: Path) -> Path:
         f"<iframe src='{html.escape(r['file'])}' width='860' height='520'></iframe>"
         for r in summary["recordings"])
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in summary.get("notes", []))
+    quick = ("<p class='missed'>A quick run (grasp demo --quick): short training and a few "
+             "trials, a first look at every step; its figures are not results.</p>"
+             if summary.get("quick") else "")
+    comparisons = summary.get("comparisons", [])
     page = f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>grasp: trained on the box, tried on the unseen</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1000px}}
@@ -195,6 +267,7 @@ td,th{{padding:3px 9px;text-align:left;border-bottom:1px solid #ddd}}
 .ci{{color:#666;font-size:90%}} .met{{color:#176b1c}} .missed{{color:#b00020;font-weight:bold}}
 iframe{{border:1px solid #ccc}} pre{{background:#f6f6f6;padding:1em;overflow:auto}}</style>
 </head><body>
+{quick}
 <h1>Trained on the box, tried on the unseen mug and banana</h1>
 <p>{html.escape(summary['headline'])}</p>
 <h2>Success</h2>
@@ -203,18 +276,28 @@ finger targets and the palm lifts for 1 s: <b>lift success</b> means the object 
 least 3 cm clear of the table, held by the thumb and another digit. <b>Shake success</b> means
 it then stays within 2 cm and 15° of its pose in the palm, thumb and another digit on it,
 through pushes of 10 m/s² × its mass along +x, −x, +y, −y, +z, −z (0.5 s each). Intervals are
-Wilson 95% intervals. Policies: <i>learned</i> is the frozen greedy policy trained on the box;
+Wilson 95% intervals. Policies, all on the same draws: <i>learned</i> is the frozen greedy
+policy trained on the box with the strategy rules; <i>learned-alone</i> the same training with
+no rules at all (the paper's learner alone); <i>rules</i> the strategy rules alone, untrained;
 <i>scripted</i> approaches the object (it knows where it is), closes and holds, never turning
 the wrist; <i>random</i> picks a basis action uniformly at every decision.</p>
 {_results_table(evaluations, summary.get('targets', {}))}
 <ul>{notes}</ul>
+<h2>What learning buys: paired draws</h2>
+<p>Trial k is the same draw for every policy. A draw is won by the first policy of a pair when
+its grasp succeeds and the other's fails, lost the other way round; the p-value is the exact
+two-sided sign test (McNemar's) on the won and lost draws.</p>
+{_comparisons_table(comparisons) if comparisons else "<p>(no comparisons in this run)</p>"}
 <h2>Recordings</h2>
 <p>Meshcat recordings of a trial of the learned policy on each object at rest, and of one
-sliding toward the hand: the episode, then the lift and the pushes. Drag to orbit; the animation controls are in the panel at the right.</p>
+sliding toward the hand: the episode, then the lift and the pushes. Drag to orbit; the
+animation controls are in the panel at the right.</p>
 {frames}
 <h2>Learning</h2>
-<p><img src="learning_curve.svg" alt="learning curve"></p>
-<p><img src="quality.svg" alt="grasp quality over an episode"></p>
+<p>The validation set is drawn from the evaluation's ranges with a seed of its own (never the
+test's), the same draws at every checkpoint; the frozen greedy policy is tried on it at the
+start and at every checkpoint of training.</p>
+{"".join(images)}
 <h2>Timing</h2>
 {_timing_table(summary['timing'])}
 <p>Measured on this machine ({html.escape(summary['timing'].get('machine', ''))}).</p>

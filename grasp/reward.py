@@ -29,6 +29,7 @@ from grasp import hand
 from grasp.state import STATE_SIZE, object_motion
 
 TERM_NAMES = ("Rp", "Rc", "Rq", "Rv", "Re")
+RQ = TERM_NAMES.index("Rq")
 
 
 def make_effort_integrator(n_actuators: int, time_step_s: float) -> Diagram:

@@ -20,7 +20,7 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,14 +31,15 @@ from grasp.actions import ACTION_NAMES
 from grasp.atomic import write_atomically
 from grasp.config import GraspConfig, load_config, validate
 from grasp.diagram import make_grasp_diagram
+from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, run_trial,
+                              training_draw, trial_draws, trial_seed, trial_start)
 from grasp.learner import LearnerSystem, LearningSettings
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
-from grasp.reward import TERM_NAMES
+from grasp.reward import RQ, TERM_NAMES
 from grasp.state import STATE_NAMES, object_motion
 from grasp.strategy import rules_from_config
 
-RQ = TERM_NAMES.index("Rq")
 
 
 def state_scales(learner_config) -> np.ndarray:
@@ -49,8 +50,9 @@ def state_scales(learner_config) -> np.ndarray:
 
 
 def make_qfunction(config: GraspConfig) -> QFunction:
-    q = QFunction(STATE_NAMES, ACTION_NAMES, state_scales(config.learner),
-                  config.learner.novelty_threshold, reach=config.learner.reach)
+    L = config.learner
+    q = QFunction(STATE_NAMES, ACTION_NAMES, state_scales(L), L.novelty_threshold,
+                  reach=L.reach, neighbours=L.neighbours, kernel_width=L.kernel_width)
     for rule in rules_from_config(config.learner.strategies):
         q.inject(rule)
     return q
@@ -59,7 +61,30 @@ def make_qfunction(config: GraspConfig) -> QFunction:
 def learning_settings(config: GraspConfig, seed: int, training=True) -> LearningSettings:
     L = config.learner
     return LearningSettings(training=training, exploration=L.exploration,
-                            learning_rate=L.learning_rate, discount=L.discount, seed=seed)
+                            learning_rate=L.learning_rate, discount=L.discount, seed=seed,
+                            exploration_hold=L.exploration_hold,
+                            exploration_bonus=L.exploration_bonus,
+                            exploring_starts=L.exploring_starts)
+
+
+GRASP_HOLD_S = 0.4  # how long the grasping action goes on before a grasp is tested
+# The grasp tests of `learner.grasp_test`: the evaluation's judge in brief (a 6 cm lift; then,
+# for "shake", pushes of 0.2 s along each axis).
+GRASP_TEST_SETTINGS = {"lift": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1, push_time_s=0.0),
+                       "shake": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1,
+                                              push_time_s=0.2)}
+
+
+@dataclass
+class _EpisodeRun:
+    """What an episode's decision loop accumulates."""
+
+    end: str = "time limit"
+    error: str = None
+    rewards: list = field(default_factory=list)  # the reward read at each decision k·Δ, k ≥ 1
+    terms_sum: np.ndarray = field(default_factory=lambda: np.zeros(len(TERM_NAMES)))
+    max_epsilon: float = 0.0
+    tests: int = 0
 
 
 @dataclass
@@ -76,6 +101,7 @@ class EpisodeResult:
     wall_s: float
     sim_s: float
     error: str = None  # why the simulation failed (then end is "failed"), or None
+    grasp_tests: int = 0  # how many grasps were tested (learner.grasp_test)
 
 
 # What a failing simulation raises: Drake's solver and geometry errors (RuntimeError), a
@@ -92,6 +118,10 @@ class TrainingWorld:
     """The diagrams one process trains with: one driven by the learner, one by fixed actions."""
 
     def __init__(self, config: GraspConfig):
+        if config.learner.time_step_s > 0:
+            config = copy.deepcopy(config)
+            config.plant.time_step = config.learner.time_step_s
+            validate(config)
         self.config = config
         source = resolve_object(config.scene.object)
         self.learner = LearnerSystem(make_qfunction(config), config.decision_period_s,
@@ -103,14 +133,16 @@ class TrainingWorld:
         self.fixed_simulator = Simulator(self.fixed.diagram)
         self.dt = config.decision_period_s
 
-    def start_context(self, grasp, start_index):
-        """The diagram's default context with the hand at an initiation state."""
+    def start_context(self, grasp, start_index, episode=None):
+        """The context an episode starts from: initiation state `start_index`, or, when
+        `episode` is given, that episode's start drawn from the evaluation's ranges."""
+        ranges = self.config.evaluation
+        if episode is not None:
+            draw = training_draw(self.config.learner.seed, episode, ranges)
+            return trial_start(grasp, draw, "static", ranges)
         start = self.config.learner.initiation_set[start_index]
-        context = grasp.diagram.CreateDefaultContext()
-        x, y = self.config.scene.object_xy_m
-        grasp.set_hand_start(context, np.array([x, y, 0.0]) + start.palm_offset_m,
-                             start.wrist_rad, start.posture)
-        return context
+        draw = TrialDraw(palm_offset_m=tuple(start.palm_offset_m), yaw_rad=start.object_yaw_rad)
+        return trial_start(grasp, draw, "static", ranges, start.wrist_rad, start.posture)
 
     def run_episode(self, q: QFunction, index: int, seed: int, start_index: int,
                     training=True):
@@ -122,59 +154,81 @@ class TrainingWorld:
         learner.reseed(seed)
         learner.decisions = []
         context = self.simulator.get_mutable_context()
-        context.SetTimeStateAndParametersFrom(self.start_context(self.grasp, start_index))
+        drawn = index if config.learner.start_draws and training else None
+        context.SetTimeStateAndParametersFrom(self.start_context(self.grasp, start_index,
+                                                                 drawn))
         self.grasp.clear_reward_log(context)
         self.simulator.Initialize()
-        diagram = self.grasp.diagram
+        steps = int(round(config.learner.episode_time_s / self.dt))
+        wall_start = time.perf_counter()
+        run = _EpisodeRun()
+        try:
+            self._advance(steps, context, run)
+        except SIMULATION_ERRORS as e:
+            # A failed simulation is logged and its updates discarded; training goes on.
+            run.end, run.error = "failed", _first_line(e)
+        # The reward received at decision k is the one the loop read at k·Δ (a grasp that
+        # failed its test earns no Rq there).
+        decisions = [(state, action, None if k == 0 else run.rewards[min(k, len(run.rewards)) - 1])
+                     for k, (state, action, _) in enumerate(learner.decisions)]
+        return EpisodeResult(
+            index=index, start=start_index, decisions=decisions,
+            final_reward=float(run.rewards[-1]) if run.rewards else 0.0, terms=run.terms_sum,
+            total=float(sum(run.rewards)), grasped=run.end == "grasp", end=run.end,
+            max_epsilon=float(run.max_epsilon), wall_s=time.perf_counter() - wall_start,
+            sim_s=context.get_time(), error=run.error, grasp_tests=run.tests)
+
+    def _advance(self, steps, context, run):
+        """The episode's decision steps, recorded into `run`."""
+        config, diagram = self.config, self.grasp.diagram
         object_port = diagram.GetOutputPort("object_state")
         p_com = self.grasp.object_body.default_com()
         _, start_com, _ = object_motion(object_port.Eval(context), p_com)
         terms_port = diagram.GetOutputPort("reward_terms")
         total_port = diagram.GetOutputPort("reward")
         epsilon_port = diagram.GetOutputPort("epsilon")
-        terms_sum, total, max_epsilon = np.zeros(len(TERM_NAMES)), 0.0, 0.0
-        steps = int(round(config.learner.episode_time_s / self.dt))
-        wall_start = time.perf_counter()
-        end, reward, error = "time limit", 0.0, None
-        try:
-            end, reward, total, max_epsilon = self._advance(
-                steps, context, terms_port, total_port, epsilon_port, object_port, p_com,
-                start_com, terms_sum)
-        except SIMULATION_ERRORS as e:
-            # A failed simulation is logged and its updates discarded; training goes on.
-            end, error = "failed", _first_line(e)
-        return EpisodeResult(
-            index=index, start=start_index, decisions=list(learner.decisions),
-            final_reward=float(reward), terms=terms_sum, total=float(total),
-            grasped=end == "grasp", end=end, max_epsilon=float(max_epsilon),
-            wall_s=time.perf_counter() - wall_start, sim_s=context.get_time(), error=error)
-
-    def _advance(self, steps, context, terms_port, total_port, epsilon_port, object_port,
-                 p_com, start_com, terms_sum):
-        """The episode's decision steps; returns (end, last reward, return, max epsilon)."""
-        config = self.config
-        end, reward, total, max_epsilon = "time limit", 0.0, 0.0, 0.0
+        state_port = diagram.GetOutputPort("state")
         for k in range(1, steps + 1):
             self.simulator.AdvanceTo(k * self.dt)  # the decision at k·Δ is still pending
-            state = self.grasp.diagram.GetOutputPort("state").Eval(context)
+            state = state_port.Eval(context)
             if not np.all(np.isfinite(state)):
                 raise ValueError(f"non-finite state at t = {context.get_time():.3f} s")
-            terms = terms_port.Eval(context)
+            terms = terms_port.Eval(context).copy()
             reward = total_port.Eval(context)[0]
-            terms_sum += terms
-            total += reward
-            max_epsilon = max(max_epsilon, epsilon_port.Eval(context)[0])
-            if terms[RQ] > 0:
-                end = "grasp"
-                break
+            run.max_epsilon = max(run.max_epsilon, epsilon_port.Eval(context)[0])
+            if terms[RQ] > 0:  # a grasp: the episode ends here, as the paper has it
+                run.end = "grasp"
+                if config.learner.grasp_test != "none":
+                    run.tests += 1
+                    if not self._grasp_holds(context):
+                        reward -= config.reward.wq * terms[RQ]
+                        terms[RQ] = 0.0
+                        run.end = "grasp let go"
+                run.terms_sum += terms
+                run.rewards.append(reward)
+                return
+            run.terms_sum += terms
+            run.rewards.append(reward)
             _, position, _ = object_motion(object_port.Eval(context), p_com)
             if np.linalg.norm(position[:2] - start_com[:2]) > config.learner.knocked_away_m:
-                end = "knocked away"
-                break
+                run.end = "knocked away"
+                return
             if position[2] < start_com[2] - 0.02:  # its centre of mass: tipped over, or fallen
-                end = "fell"
-                break
-        return end, reward, total, max_epsilon
+                run.end = "fell"
+                return
+
+    def _grasp_holds(self, context) -> bool:
+        """Whether the grasp made at this decision holds through the config's grasp test. As
+        a frozen policy does from its grasp on, the learner keeps the action that made it
+        (for `GRASP_HOLD_S`, as the fingers close in); then the hand keeps its finger
+        targets and lifts (and, for "shake", is pushed)."""
+        grasp, simulator = self.grasp, self.simulator
+        self.learner.force_action(context, grasp.diagram.GetOutputPort("action").Eval(context)[0])
+        simulator.AdvanceTo(context.get_time() + GRASP_HOLD_S)
+        verdict = judge_grasp(grasp, simulator,
+                              GRASP_TEST_SETTINGS[self.config.learner.grasp_test],
+                              set_action=self.learner.force_action)
+        return verdict.shake_success
 
     def value_iteration(self, q: QFunction, start_index: int, depth: int):
         """Algorithm 1 from one initiation state: [(state, action, value)] in visit order."""
@@ -216,17 +270,51 @@ class TrainingWorld:
         return samples
 
 
-def apply_episode(q: QFunction, result: EpisodeResult, settings: LearningSettings):
-    """Replays an episode's SARSA updates onto q, in order; the last step is terminal."""
-    previous = None
-    for state, action, reward in result.decisions:
-        index, _ = q.index_for(state)
+def apply_episode(q: QFunction, result: EpisodeResult, settings: LearningSettings,
+                  replay_backward=False, trace_decay=0.0):
+    """Replays an episode's SARSA updates onto q; the last step is terminal.
+
+    The paper's form (the defaults): one-step targets r + γ Q(s', a'), in episode order. With
+    `trace_decay` λ the targets are λ-returns, G = r + γ ((1 − λ) Q(s', a') + λ G'); with
+    `replay_backward` the updates run from the episode's end, each target reading the values
+    its successor has just been given, so a last reward reaches the first decision at once.
+    """
+    if not replay_backward and trace_decay == 0.0:
+        previous = None
+        for state, action, reward in result.decisions:
+            index, _ = q.index_for(state)
+            if previous is not None:
+                target = reward + settings.discount * q.learned_values(index)[action]
+                q.update(previous[0], previous[1], target, settings.learning_rate)
+            previous = (index, action)
         if previous is not None:
-            target = reward + settings.discount * q.learned_values(index)[action]
-            q.update(previous[0], previous[1], target, settings.learning_rate)
-        previous = (index, action)
-    if previous is not None:
-        q.update(previous[0], previous[1], result.final_reward, settings.learning_rate)
+            q.update(previous[0], previous[1], result.final_reward, settings.learning_rate)
+        return
+    steps = result.decisions
+    if not steps:
+        return
+    indices = [q.index_for(state)[0] for state, _, _ in steps]  # stored in visit order
+    actions = [action for _, action, _ in steps]
+    rewards = [reward for _, _, reward in steps[1:]] + [result.final_reward]
+    gamma, lam = settings.discount, trace_decay
+
+    def target(t, following):
+        if t == len(steps) - 1:
+            return rewards[t]
+        bootstrap = q.bootstrap(indices[t + 1], steps[t + 1][0])[actions[t + 1]]
+        return rewards[t] + gamma * ((1 - lam) * bootstrap + lam * following)
+
+    if replay_backward:
+        following = 0.0
+        for t in reversed(range(len(steps))):
+            following = target(t, following)
+            q.update(indices[t], actions[t], following, settings.learning_rate)
+        return
+    targets, following = [0.0] * len(steps), 0.0
+    for t in reversed(range(len(steps))):  # from the values as they stood before the episode
+        following = targets[t] = target(t, following)
+    for t in range(len(steps)):
+        q.update(indices[t], actions[t], targets[t], settings.learning_rate)
 
 
 def apply_value_iteration(q: QFunction, samples):
@@ -256,6 +344,13 @@ def _episode_job(job):
 def _value_iteration_job(job):
     q, start, depth = job
     return _WORLD.value_iteration(q, start, depth)
+
+
+def _validation_job(job):
+    q, trial, draw, seed = job
+    record = run_trial(_WORLD.fixed, _WORLD.fixed_simulator, GreedyPolicy(q), draw,
+                       _WORLD.config.evaluation, seed)
+    return dict(record, trial=trial)
 
 
 class WorkerDied(RuntimeError):
@@ -300,22 +395,38 @@ class Runner:
 
 
 # --- the training run ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunFiles:
+    """The names of a run's files in its folder (a demo keeps two runs side by side)."""
+
+    policy: str = "policy.npz"  # also the checkpoint
+    log: str = "episodes.jsonl"
+    config: str = "config.yaml"
+    validation: str = "validation.jsonl"
+
+    @classmethod
+    def named(cls, suffix):
+        return cls(f"policy_{suffix}.npz", f"episodes_{suffix}.jsonl", f"config_{suffix}.yaml",
+                   f"validation_{suffix}.jsonl")
+
+
 def _episode_record(result: EpisodeResult, q: QFunction) -> dict:
     record = {"episode": result.index, "start": result.start, "return": result.total,
               "length": len(result.decisions), "grasped": result.grasped, "end": result.end,
               "max_epsilon": result.max_epsilon, "states_stored": len(q),
               "wall_s": round(result.wall_s, 4), "sim_s": round(result.sim_s, 4),
-              "error": result.error}
+              "error": result.error, "grasp_tests": result.grasp_tests}
     record.update({name: float(v) for name, v in zip(TERM_NAMES, result.terms)})
     return record
 
 
 def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=print,
-          stop_after_episodes=None):
-    """Trains and writes DIR/policy.npz (also the checkpoint), DIR/episodes.jsonl, and
-    DIR/config.yaml. Returns the Q-function."""
+          stop_after_episodes=None, files=RunFiles()):
+    """Trains and writes DIR/policy.npz (also the checkpoint), DIR/episodes.jsonl,
+    DIR/config.yaml and, when the learner validates, DIR/validation.jsonl (names: `files`).
+    Returns the Q-function."""
     out = Path(out_dir)
-    policy_path, log_path = out / "policy.npz", out / "episodes.jsonl"
+    policy_path, log_path = out / files.policy, out / files.log
     L = config.learner
     if workers is None:
         workers = L.workers or os.cpu_count() or 1
@@ -324,22 +435,25 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
         q = QFunction.load(policy_path, expect_state_names=STATE_NAMES,
                            expect_action_names=ACTION_NAMES)
         done = q.metadata.get("training", {})
-        episodes_done = int(done.get("episodes_done", 0))
-        vi_done = bool(done.get("value_iteration_done", False))
-        grasps = int(done.get("grasps", 0))
-        _truncate_log(log_path, episodes_done)
+        progress_done = _Progress(int(done.get("episodes_done", 0)),
+                                  bool(done.get("value_iteration_done", False)),
+                                  int(done.get("grasps", 0)), float(done.get("wall_s", 0.0)))
+        _truncate_log(log_path, progress_done.episodes)
+        _truncate_log(out / files.validation, progress_done.episodes + 1, key="episodes")
     else:
         out.mkdir(parents=True, exist_ok=True)
-        write_atomically(out / "config.yaml", yaml_dump_typed(config))
+        write_atomically(out / files.config, yaml_dump_typed(config))
         q = make_qfunction(config)
         q.metadata["config_yaml"] = yaml_dump_typed(config)
-        episodes_done, vi_done, grasps = 0, False, 0
+        progress_done = _Progress()
         write_atomically(log_path, "")
-    runner = Runner(config, min(workers, max(1, L.episodes_per_round, len(L.initiation_set))))
-    start_time = time.perf_counter()
+        if L.validation_trials > 0:
+            write_atomically(out / files.validation, "")
+    runner = Runner(config, min(workers, max(1, L.episodes_per_round, len(L.initiation_set),
+                                             L.validation_trials)))
     try:
-        _train_rounds(config, q, runner, out, settings, episodes_done, vi_done, grasps,
-                      start_time, progress, stop_after_episodes)
+        _train_rounds(config, q, runner, out, files, settings, progress_done, progress,
+                      stop_after_episodes)
     except WorkerDied as e:
         raise WorkerDied(f"{e}; the run stopped at its last checkpoint, {policy_path}: go on "
                          f"with grasp train --resume {out}") from None
@@ -348,57 +462,112 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
     return q
 
 
-def _train_rounds(config, q, runner, out, settings, episodes_done, vi_done, grasps,
-                  start_time, progress, stop_after_episodes):
+@dataclass
+class _Progress:
+    """How far a run has come (saved with each checkpoint)."""
+
+    episodes: int = 0
+    value_iteration_done: bool = False
+    grasps: int = 0
+    wall_s: float = 0.0  # training's own wall time, validation not included
+
+
+def _train_rounds(config, q, runner, out, files, settings, done, progress,
+                  stop_after_episodes):
     L = config.learner
-    policy_path, log_path = out / "policy.npz", out / "episodes.jsonl"
-    if not vi_done and L.value_iteration_depth > 0:
+    policy_path, log_path = out / files.policy, out / files.log
+    started = time.perf_counter() - done.wall_s
+
+    def elapsed():
+        return time.perf_counter() - started
+
+    if not done.value_iteration_done and L.value_iteration_depth > 0:
         jobs = [(q, k, L.value_iteration_depth) for k in range(len(L.initiation_set))]
         for samples in runner.map(_value_iteration_job, jobs):
             apply_value_iteration(q, samples)
-        vi_done = True
-        _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
+        done.value_iteration_done = True
+        done.wall_s = elapsed()
+        _checkpoint(q, policy_path, done)
         progress(f"value iteration: depth {L.value_iteration_depth} from "
-                 f"{len(L.initiation_set)} starts, {len(q)} states stored, "
-                 f"{time.perf_counter() - start_time:.1f} s")
+                 f"{len(L.initiation_set)} starts, {len(q)} states stored, {elapsed():.1f} s")
+    if done.episodes == 0 and L.validation_trials > 0 and not _validated(out / files.validation):
+        started += _validate(config, q, runner, out / files.validation, done, progress)
     total = L.episodes if stop_after_episodes is None else min(L.episodes,
                                                                stop_after_episodes)
-    first_episode = episodes_done
-    while episodes_done < total:
-        count = min(L.episodes_per_round, total - episodes_done)
+    first_episode, wall_at_first = done.episodes, done.wall_s
+    while done.episodes < total:
+        count = min(L.episodes_per_round, total - done.episodes)
         jobs = [(q, e, L.seed * 100003 + e, e % len(L.initiation_set))
-                for e in range(episodes_done, episodes_done + count)]
+                for e in range(done.episodes, done.episodes + count)]
         results = runner.map(_episode_job, jobs)
         with open(log_path, "a", encoding="utf-8") as log:
             for result in results:
                 if result.error is None:
-                    apply_episode(q, result, settings)
+                    apply_episode(q, result, settings, L.replay_backward, L.trace_decay)
                 else:
                     progress(f"episode {result.index} failed ({result.error}); its "
                              "updates are discarded")
-                grasps += result.grasped
+                done.grasps += result.grasped
                 log.write(json.dumps(_episode_record(result, q)) + "\n")
             log.flush()
             os.fsync(log.fileno())
-        before = episodes_done
-        episodes_done += count
-        if episodes_done // L.checkpoint_every > before // L.checkpoint_every \
-                or episodes_done == total:
-            _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
-        elapsed = time.perf_counter() - start_time
-        left = (total - episodes_done) * elapsed / max(1, episodes_done - first_episode)
-        progress(f"episodes {episodes_done}/{L.episodes}  states {len(q)}  grasps "
-                 f"{grasps}  {elapsed:.0f} s, about {left:.0f} s to go")
-    _checkpoint(q, policy_path, episodes_done, vi_done, grasps)
+        before = done.episodes
+        done.episodes += count
+        done.wall_s = elapsed()
+        if done.episodes // L.checkpoint_every > before // L.checkpoint_every \
+                or done.episodes == total:
+            _checkpoint(q, policy_path, done)
+            if L.validation_trials > 0:
+                started += _validate(config, q, runner, out / files.validation, done,
+                                     progress)
+        left = (total - done.episodes) * (done.wall_s - wall_at_first) \
+            / max(1, done.episodes - first_episode)
+        progress(f"episodes {done.episodes}/{L.episodes}  states {len(q)}  grasps "
+                 f"{done.grasps}  {done.wall_s:.0f} s, about {left:.0f} s to go")
+    _checkpoint(q, policy_path, done)
 
 
-def _checkpoint(q, path, episodes_done, vi_done, grasps):
-    q.metadata["training"] = {"episodes_done": episodes_done, "value_iteration_done": vi_done,
-                              "grasps": grasps}
+def validation_draws(config):
+    """The validation set: its own seed, never the test's, the same draws at every check."""
+    L = config.learner
+    return trial_draws(L.validation_seed, L.validation_trials, config.evaluation)
+
+
+def _validate(config, q, runner, path, done, progress) -> float:
+    """Evaluates the frozen greedy policy on the validation set; appends a line to `path`.
+    Returns the wall time it took (not counted as training's)."""
+    began = time.perf_counter()
+    L = config.learner
+    draws = validation_draws(config)
+    jobs = [(q, k, draw, trial_seed(L.validation_seed, k)) for k, draw in enumerate(draws)]
+    records = runner.map(_validation_job, jobs)
+    line = {"episodes": done.episodes, "training_wall_s": round(done.wall_s, 2),
+            "trials": len(records), "seed": L.validation_seed,
+            "lift_success_rate": sum(r["lift_success"] for r in records) / len(records),
+            "shake_success_rate": sum(r["shake_success"] for r in records) / len(records),
+            "states_stored": len(q), "yaw_rad": [round(d.yaw_rad, 6) for d in draws]}
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(json.dumps(line) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    progress(f"validation after {done.episodes} episodes: lift "
+             f"{line['lift_success_rate']:.0%}, shake {line['shake_success_rate']:.0%} "
+             f"({len(records)} trials, seed {L.validation_seed})")
+    return time.perf_counter() - began
+
+
+def _validated(path: Path) -> bool:
+    return path.exists() and path.stat().st_size > 0
+
+
+def _checkpoint(q, path, done: _Progress):
+    q.metadata["training"] = {"episodes_done": done.episodes,
+                              "value_iteration_done": done.value_iteration_done,
+                              "grasps": done.grasps, "wall_s": done.wall_s}
     q.save(path)
 
 
-def _truncate_log(path: Path, episodes_done: int):
+def _truncate_log(path: Path, keep_below: int, key="episode"):
     """Keeps the log lines of the episodes the checkpoint holds (a kill may have left more)."""
     if not path.exists():
         write_atomically(path, "")
@@ -409,7 +578,7 @@ def _truncate_log(path: Path, episodes_done: int):
             record = json.loads(line)
         except json.JSONDecodeError:
             break  # a line cut short by a kill, and whatever follows it
-        if record.get("episode", episodes_done) < episodes_done:
+        if record.get(key, keep_below) < keep_below:
             kept.append(line)
     write_atomically(path, "".join(line + "\n" for line in kept))
 

@@ -19,6 +19,8 @@ learner:
   episodes_per_round: 2
   value_iteration_depth: 0
   episode_time_s: 1.5
+  validation_trials: 1
+  checkpoint_every: 2
   initiation_set:
     - {palm_offset_m: [0.0, 0.0, 0.14]}
 evaluation:
@@ -27,7 +29,8 @@ demo:
   objects: [box]
   conditions: [static, moving]
   trials: 2
-  baseline_trials: 1
+  moving_trials: 1
+  seed: 1
 """
 
 
@@ -43,17 +46,25 @@ def demo_dir(tmp_path_factory):
 
 def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     for name in ("index.html", "policy.npz", "episodes.jsonl", "config.yaml", "summary.json",
-                 "box.html", "box_moving.html", "learning_curve.svg", "quality.svg"):
+                 "policy_alone.npz", "episodes_alone.jsonl", "config_alone.yaml",
+                 "validation.jsonl", "validation_alone.jsonl", "validation_episodes.svg",
+                 "validation_time.svg", "box.html", "box_moving.html", "learning_curve.svg",
+                 "quality.svg"):
         assert (demo_dir / name).is_file(), name
     from grasp.qfunction import QFunction
     q = QFunction.load(demo_dir / "policy.npz")
     assert len(q) > 0 and q.metadata["training"]["episodes_done"] == 2
+    alone = QFunction.load(demo_dir / "policy_alone.npz")
+    assert alone.metadata["training"]["episodes_done"] == 2
+    assert yaml_strategies(demo_dir / "config_alone.yaml") == []
+    assert yaml_strategies(demo_dir / "config.yaml") != []
     summary = json.loads((demo_dir / "summary.json").read_text())
     seen = {(e["policy"], e["condition"]) for e in summary["evaluations"]}
-    assert seen == {(p, c) for p in ("learned", "scripted", "random")
+    assert seen == {(p, c) for p in ("learned", "learned-alone", "rules", "scripted", "random")
                     for c in ("static", "moving")}
     for e in summary["evaluations"]:
-        assert e["trials"] == (2 if e["policy"] == "learned" else 1)
+        on_moving = e["condition"] == "moving" and e["policy"] != "learned"
+        assert e["trials"] == (1 if on_moving else 2)
         saved = json.loads((demo_dir / "eval" / f"{e['policy']}_box_{e['condition']}.json")
                            .read_text())
         assert len(saved["per_trial"]) == e["trials"]
@@ -68,6 +79,38 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
         # Opens offline: no script, style or frame is fetched from anywhere.
         assert not re.search(r"""<(script|link|iframe|img)[^>]+(src|href)=["']?(https?:)?//""",
                              text), html_file
+
+
+def yaml_strategies(path):
+    import yaml
+    return yaml.safe_load(path.read_text())["learner"]["strategies"]
+
+
+def test_the_demo_pairs_policies_on_the_same_draws(demo_dir):
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    pairs = {(c["first"], c["second"], c["key"]) for c in summary["comparisons"]}
+    assert pairs == {(a, b, k) for a, b in (("learned", "rules"), ("learned-alone", "scripted"),
+                                            ("learned", "scripted"))
+                     for k in ("shake", "lift")}
+    for c in summary["comparisons"]:
+        first = json.loads((demo_dir / "eval" / f"{c['first']}_box_static.json").read_text())
+        second = json.loads((demo_dir / "eval" / f"{c['second']}_box_static.json").read_text())
+        (cell,) = [x for x in c["cells"] if x["condition"] == "static"]
+        key = f"{c['key']}_success"
+        won = sum(a[key] and not b[key] for a, b in zip(first["per_trial"], second["per_trial"]))
+        lost = sum(b[key] and not a[key] for a, b in zip(first["per_trial"], second["per_trial"]))
+        assert (cell["won"], cell["lost"], cell["trials"]) == (won, lost, 2)
+        # The moving cell pairs only the draws both ran (the baselines run one).
+        (moving,) = [x for x in c["cells"] if x["condition"] == "moving"]
+        assert moving["trials"] == 1
+        assert c["pooled"]["trials"] == 3
+    lines = [json.loads(x) for x in (demo_dir / "validation.jsonl").read_text().splitlines()]
+    # Validated before training and at the checkpoint, always on the same draws.
+    assert [v["episodes"] for v in lines] == [0, 2]
+    assert lines[0]["yaw_rad"] == lines[1]["yaw_rad"] and lines[0]["seed"] != 1
+    page = (demo_dir / "index.html").read_text()
+    assert "sign test" in page and "validation_episodes.svg" in page
+    assert "learned-alone" in page
 
 
 def test_report_rebuilds_the_page_from_the_run_directory(demo_dir, tmp_path, capsys):

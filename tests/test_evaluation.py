@@ -4,15 +4,8 @@ import pytest
 
 from grasp.config import load_config
 from grasp.diagram import make_grasp_diagram
-from grasp.evaluation import judge_grasp, wilson_interval
+from grasp.evaluation import judge_grasp
 from grasp.simulate import parse_action_sequence, run_sequence
-
-
-@pytest.mark.parametrize("successes, trials, low, high", [
-    (5, 10, 0.2366, 0.7634), (0, 10, 0.0, 0.2775), (10, 10, 0.7225, 1.0), (19, 20, 0.7639, 0.9911)])
-def test_wilson_interval_matches_worked_values(successes, trials, low, high):
-    lo, hi = wilson_interval(successes, trials)
-    assert lo == pytest.approx(low, abs=1e-4) and hi == pytest.approx(high, abs=1e-4)
 
 
 def judged(name, sequence, yaw=0.0):

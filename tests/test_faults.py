@@ -45,8 +45,8 @@ def log_of(run):
 def test_a_failing_episode_is_logged_and_training_goes_on(tmp_path, monkeypatch):
     start_context = training.TrainingWorld.start_context
 
-    def broken_start(self, grasp, start_index):
-        context = start_context(self, grasp, start_index)
+    def broken_start(self, grasp, start_index, episode=None):
+        context = start_context(self, grasp, start_index, episode)
         if start_index == 1:  # the object flung so fast that its pose overflows to infinity
             plant = grasp.plant
             plant.SetVelocities(plant.GetMyMutableContextFromRoot(context),

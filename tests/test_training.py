@@ -8,7 +8,7 @@ import pytest
 
 from grasp.actions import ACTION_NAMES, action_index
 from grasp.cli import main
-from grasp.config import InitiationState, StrategyRule, load_config
+from grasp.config import InitiationState, load_config
 from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
 from grasp.qfunction import QFunction
@@ -184,14 +184,12 @@ def test_an_injected_strategy_reaches_a_grasp_in_fewer_episodes(tmp_path):
         L.initiation_set = [InitiationState([0.06, 0.0, 0.20])]
         L.value_iteration_depth = 0
         L.episodes, L.episode_time_s, L.episodes_per_round = 3, 3.0, 1
-        L.exploration, L.seed = 0.1, 2
+        L.exploration, L.seed = 0.0, 2  # the rules, or ties broken at random, alone decide
         L.strategies = strategies
         return c
-    rules = [StrategyRule("p_PO_z > 0.068", "approach", 10.0),
-             StrategyRule("p_PO_z < 0.068", "close", 10.0)]
-    with_rules, _ = first_grasp(config(rules), tmp_path, "injected")
+    with_rules, _ = first_grasp(config(load_config().learner.strategies), tmp_path, "injected")
     without, _ = first_grasp(config([]), tmp_path, "plain")
-    assert with_rules < without
+    assert with_rules == 0 and without == 3, (with_rules, without)
 
 
 def test_train_command_errors(tmp_path, capsys):
