@@ -230,7 +230,7 @@ class DemoConfig:
     # Trials per object and condition: every policy at rest; the learned policy (which has
     # targets there) moving; the others, moving, `moving_trials`.
     trials: int = 20
-    moving_trials: int = 10
+    moving_trials: int = 5
     seed: int = 1
 
 

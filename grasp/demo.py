@@ -56,7 +56,7 @@ PAIRS = (("learned", "rules"), ("learned-alone", "scripted"), ("learned", "scrip
 # `grasp demo --quick`: the same steps, small (a first look, not results).
 QUICK = {"episodes": 8, "episodes_per_round": 4, "value_iteration_depth": 1,
          "initiation_states": 2, "checkpoint_every": 8, "validation_trials": 2,
-         "trials": 2, "moving_trials": 1}
+         "trials": 1, "moving_trials": 1}
 
 
 def alone_config(config):

@@ -193,3 +193,23 @@ def test_the_page_loads_and_the_animation_draws_in_a_browser(demo_dir, tmp_path)
     # colours, where a page that failed to start is one flat colour.
     colours = len(np.unique(pixels.reshape(-1, 3) // 8, axis=0))
     assert colours > 100, f"only {colours} colours: the animation did not draw"
+
+
+@pytest.mark.skipif(BROWSER is None, reason="no Chromium installed (Debian: chromium)")
+@pytest.mark.parametrize("plot", ["validation_episodes.svg", "validation_time.svg",
+                                  "learning_curve.svg"])
+def test_the_learning_plots_draw_both_runs_in_a_browser(demo_dir, tmp_path, plot):
+    shot = tmp_path / "plot.png"
+    subprocess.run([BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                    "--window-size=640,300", f"--screenshot={shot}",
+                    (demo_dir / plot).as_uri()], capture_output=True, timeout=120)
+    pixels = _png_pixels(shot).reshape(-1, 3)
+
+    def drawn(colour):
+        rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+        return int(np.sum(np.all(np.abs(pixels - rgb) < 40, axis=1)))
+
+    # Each run's line (and its label) is there in its own colour: learned, learned alone.
+    from grasp.report import RUN_COLOURS
+    for name in ("learned", "learned-alone"):
+        assert drawn(RUN_COLOURS[name][0]) > 30, f"{plot}: no {name} line"

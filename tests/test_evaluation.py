@@ -169,3 +169,26 @@ def test_parallel_trials_give_the_serial_records_and_the_moving_schema():
     for record in serial["per_trial"]:
         assert 0.1 <= record["speed_m_per_s"] <= 0.3 and 0.5 <= record["friction"] <= 1.0
         assert record["error"] is None
+
+
+def test_eval_runs_the_rules_alone_and_names_the_choices_on_a_bad_policy(tmp_path, capsys):
+    import json
+
+    from grasp.cli import main
+    from grasp.config import load_config
+    from grasp.evaluation import make_policy
+
+    rules = make_policy("rules")
+    assert len(rules.q) == 0 and len(rules.q.rules) == len(load_config().learner.strategies)
+    out = tmp_path / "rules.json"
+    assert main(["eval", "--policy", "rules", "--object", "box", "--trials", "1", "--seed", "3",
+                 "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["policy"] == "rules"
+    # The rules turn, approach and close: the box is lifted, untrained.
+    assert result["per_trial"][0]["lift_success"]
+    assert main(["eval", "--policy", "rulez", "--trials", "1", "--json",
+                 str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "rulez" in err and "scripted, random, rules" in err
+    assert not (tmp_path / "x.json").exists()

@@ -113,3 +113,33 @@ def test_bad_states_are_refused():
         q.nearest(np.zeros(28))
     with pytest.raises(ValueError, match="NaN"):
         q.index_for(np.full(29, np.nan))
+
+
+def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_path):
+    q = make_q(h=0.5, neighbours=2, kernel_width=1.0)
+    away = np.zeros(29)
+    away[0] = 0.02  # p_PO_x: 2 scale units from the origin
+    a, b = q.add(np.zeros(29)), q.add(away)
+    q.update(a, 0, 10.0, 1.0)  # learned 10 at a, tried once
+    q.update(b, 0, 4.0, 1.0)
+    q.update(b, 0, 4.0, 1.0)  # learned 4 at b, tried twice
+    between = np.zeros(29)
+    between[0] = 0.01  # 1 unit from each: equal kernels, so the tries weigh (10·1 + 4·2) / 3
+    assert q.learned(between)[0] == pytest.approx(6.0)
+    assert q.learned(between)[1] == 0.0  # tried nowhere: the initial value
+    assert q.tries(a, between)[0] == pytest.approx(3 * np.exp(-0.5))
+    # At a itself: kernels 1 and e^-2 (2 units at width 1).
+    w = 2 * np.exp(-2.0)
+    assert q.learned(np.zeros(29))[0] == pytest.approx((10.0 + 4.0 * w) / (1.0 + w))
+    q.save(tmp_path / "q.npz")
+    loaded = QFunction.load(tmp_path / "q.npz")
+    assert (loaded.neighbours, loaded.kernel_width) == (2, 1.0)
+    assert loaded.learned(between)[0] == pytest.approx(6.0)
+    # Within a reach of 1.5 units, a alone speaks for the origin.
+    near_only = make_q(h=0.5, neighbours=2, reach=1.5)
+    i, j = near_only.add(np.zeros(29)), near_only.add(away)
+    near_only.update(i, 0, 10.0, 1.0)
+    near_only.update(j, 0, 4.0, 1.0)
+    assert near_only.learned(np.zeros(29))[0] == pytest.approx(10.0)
+    with pytest.raises(ValueError, match="neighbours must be at least 1"):
+        make_q(neighbours=0)

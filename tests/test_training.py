@@ -12,6 +12,7 @@ from grasp.config import InitiationState, load_config
 from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
 from grasp.qfunction import QFunction
+from grasp.reward import TERM_NAMES
 from grasp.training import EpisodeResult, TrainingWorld, apply_episode, make_qfunction, train
 
 
@@ -26,6 +27,7 @@ def tiny_config(episodes=4):
     L.checkpoint_every = 2
     L.exploration = 0.3
     L.seed = 5
+    L.validation_trials = 0
     return config
 
 
@@ -185,7 +187,7 @@ def test_an_injected_strategy_reaches_a_grasp_in_fewer_episodes(tmp_path):
         L.value_iteration_depth = 0
         L.episodes, L.episode_time_s, L.episodes_per_round = 3, 3.0, 1
         L.exploration, L.seed = 0.0, 2  # the rules, or ties broken at random, alone decide
-        L.strategies = strategies
+        L.strategies, L.validation_trials, L.start_draws = strategies, 0, False
         return c
     with_rules, _ = first_grasp(config(load_config().learner.strategies), tmp_path, "injected")
     without, _ = first_grasp(config([]), tmp_path, "plain")
@@ -202,3 +204,65 @@ def test_train_command_errors(tmp_path, capsys):
     assert "learner.strategies[0]" in err and "height" in err
     assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2
     assert not (tmp_path / "x").exists()
+
+
+def three_step_episode(q):
+    """Three decisions at states 10 units apart (actions 0, 1, 2): rewards 1 and 2 on the way,
+    8 at the end."""
+    states = [np.full(29, 0.0), np.full(29, 0.0), np.full(29, 0.0)]
+    for k, s in enumerate(states):
+        s[0] = 0.1 * k  # p_PO_x, 1 cm a unit
+        q.add(s)
+    decisions = [(states[0], 0, None), (states[1], 1, 1.0), (states[2], 2, 2.0)]
+    return EpisodeResult(index=0, start=0, decisions=decisions, final_reward=8.0,
+                         terms=np.zeros(5), total=11.0, grasped=True, end="grasp",
+                         max_epsilon=0.0, wall_s=0.0, sim_s=0.0)
+
+
+@pytest.mark.parametrize("backward, decay, expected", [
+    # The paper: one-step targets in order, from values all 0: 0.5·(1 + 0), 0.5·(2 + 0), 0.5·8.
+    (False, 0.0, [0.5, 1.0, 4.0]),
+    # λ-returns from the values before the episode: G2 = 8, G1 = 2 + 0.5·(0.5·0 + 0.5·8) = 4,
+    # G0 = 1 + 0.5·(0 + 0.5·4) = 2; each moved half way.
+    (False, 0.5, [1.0, 2.0, 4.0]),
+    # Backward, each target reading its successor's new value: Q2 = 4;
+    # G1 = 2 + 0.5·(0.5·4 + 0.5·8) = 5, Q1 = 2.5; G0 = 1 + 0.5·(0.5·2.5 + 0.5·5) = 2.875.
+    (True, 0.5, [1.4375, 2.5, 4.0]),
+])
+def test_episode_credit_against_worked_values(backward, decay, expected):
+    from grasp.state import STATE_NAMES
+    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.01), 1.0)
+    result = three_step_episode(q)
+    apply_episode(q, result, LearningSettings(learning_rate=0.5, discount=0.5), backward, decay)
+    assert [q.values[k, k] for k in range(3)] == pytest.approx(expected)
+
+
+def test_a_grasp_is_rewarded_only_when_it_holds_through_the_lift(tmp_path):
+    config = load_config()  # the shipped rules grasp the box from this start, unexplored
+    L = config.learner
+    L.initiation_set = [InitiationState([0.06, 0.0, 0.20])]
+    L.value_iteration_depth, L.episodes, L.episode_time_s = 0, 1, 3.0
+    L.exploration, L.start_draws, L.validation_trials = 0.0, False, 0
+    L.grasp_test = "lift"
+    train(config, tmp_path / "held", workers=1, progress=lambda *a: None)
+    (record,) = [json.loads(x) for x in (tmp_path / "held" / "episodes.jsonl").read_text()
+                 .splitlines()]
+    assert record["end"] == "grasp" and record["grasp_tests"] == 1 and record["Rq"] > 0
+    # The same grasp on an object ten times as heavy as the evaluation ever draws slips out.
+    world = TrainingWorld(config)
+    plant = world.grasp.plant
+    body = world.grasp.object_body
+    from pydrake.multibody.tree import SpatialInertia
+
+    def heavy_start(grasp, start_index, episode=None):
+        context = TrainingWorld.start_context(world, grasp, start_index, episode)
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        M = body.CalcSpatialInertiaInBodyFrame(plant_context)
+        body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia(
+            15 * M.get_mass(), M.get_com(), M.get_unit_inertia()))
+        return context
+
+    world.start_context = heavy_start
+    result = world.run_episode(make_qfunction(config), 0, L.seed * 100003, 0)
+    assert result.grasp_tests == 1 and result.end == "grasp let go"
+    assert result.terms[TERM_NAMES.index("Rq")] == 0.0

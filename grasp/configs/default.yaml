@@ -88,8 +88,10 @@ controller:
       little_flex2: 1.60
       little_flex3: 1.20
 reward:
-  # The paper's weights: R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re.
-  wp: 0.1
+  # The paper's weights (R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re) but for wp, 0.1 in the
+  # paper: drawing the palm to the object 100 times harder is what lets a learner with no rules
+  # find the object from drawn starts (grasp/configs/paper.yaml has the paper's form).
+  wp: 10.0
   wc: 0.5
   wq: 1000.0
   wv: 0.2
@@ -125,3 +127,21 @@ learner:
     - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
     - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05", prefer: pinch, by: 80.0}
+  # Departures from the paper's learner, each an option (grasp/configs/paper.yaml turns them
+  # all off), chosen by measurement: README, "What learning buys".
+  episodes: 300
+  episodes_per_round: 8
+  value_iteration_depth: 1
+  start_draws: true        # episodes start from draws of the evaluation's ranges, any yaw
+  replay_backward: true    # λ-returns, replayed from the episode's end
+  trace_decay: 0.8
+  grasp_test: lift         # Rq only for a grasp that holds through a short lift
+  time_step_s: 0.002       # training simulates at 2 ms (evaluation at plant.time_step)
+  exploration_hold: 4.0    # an exploratory action is held for 4 decisions on average
+  neighbours: 16           # values read from the 16 nearest stored states, kernel-weighted
+  kernel_width: 1.5
+  discount: 0.98
+  scale_angle_rad: 3.0     # a turn of the object matters less than a centimetre of the palm
+  scale_joint_rad: 0.5
+  checkpoint_every: 60
+  validation_trials: 10    # the frozen policy on 10 validation draws at every checkpoint
