@@ -17,6 +17,7 @@ from grasp import hand
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
+PAPER_CONFIG = CONFIG_DIR / "paper.yaml"  # the learner as the paper has it
 
 
 GRASP_TESTS = ("none", "lift", "shake")

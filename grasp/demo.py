@@ -163,6 +163,7 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
     timing.update({
         "episode_wall_s": float(np.mean([e["wall_s"] for e in episodes])) if episodes else 0.0,
         "decisions_per_s": decisions_per_s(episodes + episodes_alone),
+        "decisions_per_s_total": decisions_per_s_total([(episodes, q), (episodes_alone, q_alone)]),
         "steps_per_s": float(np.median(steps_per_s)),
         "policy_states": len(q), "policy_query_ms": time_policy_query(q),
         "quality_ms": time_held_grasp_quality(config, demo.train_object),
@@ -219,6 +220,14 @@ def decisions_per_s(episodes):
     time (the total across processes is this times the workers)."""
     wall = sum(e["wall_s"] for e in episodes)
     return sum(e["length"] for e in episodes) / wall if wall > 0 else 0.0
+
+
+def decisions_per_s_total(runs):
+    """Decisions per second of training over all its processes: the runs' decisions over
+    their training wall time (validation not included). runs: [(episodes, policy)]."""
+    decisions = sum(e["length"] for episodes, _ in runs for e in episodes)
+    wall = sum(q.metadata.get("training", {}).get("wall_s", 0.0) for _, q in runs)
+    return decisions / wall if wall > 0 else 0.0
 
 
 def record_trial(config, name, policy, seed, html_path, condition="static"):
@@ -315,8 +324,8 @@ def notes(evaluations, comparisons):
         if c["key"] != "shake":
             continue
         p = c["pooled"]
-        verdict = ("better" if p["won"] > p["lost"] and p["p_value"] < 0.05 else
-                   "worse" if p["lost"] > p["won"] and p["p_value"] < 0.05 else
+        verdict = ("better than" if p["won"] > p["lost"] and p["p_value"] < 0.05 else
+                   "worse than" if p["lost"] > p["won"] and p["p_value"] < 0.05 else
                    "not told apart from")
         out.append(f"{c['first']} against {c['second']}, shake, all draws pooled: won "
                    f"{p['won']}, lost {p['lost']} of {p['trials']} (sign test p = "

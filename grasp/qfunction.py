@@ -125,17 +125,19 @@ class QFunction:
 
     def _k_nearest_scaled(self, x, k):
         """(indices, scaled distances) of the k nearest stored states, nearest first."""
-        indices, distances = np.zeros(0, dtype=int), np.zeros(0)
+        candidates = np.zeros(0, dtype=int)
         if self._tree is not None:
-            d, i = self._tree.query(x, k=min(k, self._tree_size))
-            indices, distances = np.atleast_1d(i), np.atleast_1d(d)
+            _, found = self._tree.query(x, k=min(k, self._tree_size))
+            candidates = np.atleast_1d(found)
         if self._tree_size < self._size:
-            tail = self._scaled[self._tree_size:self._size]
-            squared = self._squared_norms[self._tree_size:self._size] - 2.0 * (tail @ x) + x @ x
-            indices = np.concatenate([indices, np.arange(self._tree_size, self._size)])
-            distances = np.concatenate([distances, np.sqrt(np.maximum(squared, 0.0))])
+            candidates = np.concatenate([candidates, np.arange(self._tree_size, self._size)])
+        # Every candidate's distance computed one way, in index order, wherever it was found:
+        # a run resumed from its file (whose tree holds every state) then reads, bit for bit,
+        # what the unbroken run read from its tree and its newer states.
+        candidates = np.sort(candidates)
+        distances = np.linalg.norm(self._scaled[candidates] - x, axis=1)
         order = np.argsort(distances, kind="stable")[:k]
-        return indices[order], distances[order]
+        return candidates[order], distances[order]
 
     def _kernel_values(self, state):
         """Per action, the visit- and distance-weighted average of the learned values of the

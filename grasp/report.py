@@ -189,7 +189,9 @@ def _timing_table(timing):
     rows = [("episode wall time (s), training, mean", f"{timing['episode_wall_s']:.2f}",
              PAPER["episode_wall_s"]),
             ("decisions per second in training, per process",
-             f"{timing.get('decisions_per_s', 0.0):.0f}", "-"),
+             f"{timing.get('decisions_per_s', 0.0):.1f}", "-"),
+            ("decisions per second in training, all processes",
+             f"{timing.get('decisions_per_s_total', 0.0):.1f}", "-"),
             (f"plant steps per second ({timing.get('time_step_ms', 1):g} ms step, every system "
              "in place, a recorded trial)", f"{timing['steps_per_s']:.0f}", PAPER["steps_per_s"]),
             (f"policy query (ms) at {timing['policy_states']} states",

@@ -68,7 +68,10 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
         saved = json.loads((demo_dir / "eval" / f"{e['policy']}_box_{e['condition']}.json")
                            .read_text())
         assert len(saved["per_trial"]) == e["trials"]
-    assert summary["timing"]["steps_per_s"] > 0 and summary["timing"]["quality_ms"] > 0
+    timing = summary["timing"]
+    assert timing["steps_per_s"] > 0 and timing["quality_ms"] > 0
+    assert timing["decisions_per_s"] > 0 and timing["decisions_per_s_total"] > 0
+    assert timing["training_s"] > 0 and timing["training_alone_s"] > 0
     assert len(summary["quality_trace"]["epsilon"]) == 25  # one per decision of 2.5 s
     page = (demo_dir / "index.html").read_text()
     assert "<table>" in page and "box.html" in page and "learning_curve.svg" in page

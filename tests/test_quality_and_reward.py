@@ -6,7 +6,7 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
 from grasp import actions
-from grasp.config import load_config
+from grasp.config import PAPER_CONFIG, load_config
 from grasp.diagram import make_grasp_diagram
 from grasp.reward import TERM_NAMES, reward_total
 
@@ -129,9 +129,11 @@ def test_weights_load_from_yaml(tmp_path):
     path.write_text("reward: {wp: 2.0, wc: 0.0, wq: 10.0, wv: 0.0, we: 0.0}\n")
     config = load_config(path)
     assert (config.reward.wp, config.reward.wq) == (2.0, 10.0)
-    defaults = load_config().reward
-    assert (defaults.wp, defaults.wc, defaults.wq, defaults.wv, defaults.we) == (
-        0.1, 0.5, 1000.0, 0.2, 0.001)
+    # The paper's weights (grasp/configs/paper.yaml); the shipped defaults draw the palm to
+    # the object harder.
+    paper = load_config(PAPER_CONFIG).reward
+    assert (paper.wp, paper.wc, paper.wq, paper.wv, paper.we) == (0.1, 0.5, 1000.0, 0.2, 0.001)
+    assert load_config().reward.wp == 10.0
     run = Run(config)
     terms = run.act("approach", 0.3)
     # With only wp left, the reward is 2 Rp.

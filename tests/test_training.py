@@ -8,7 +8,7 @@ import pytest
 
 from grasp.actions import ACTION_NAMES, action_index
 from grasp.cli import main
-from grasp.config import InitiationState, load_config
+from grasp.config import PAPER_CONFIG, InitiationState, load_config
 from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
 from grasp.qfunction import QFunction
@@ -69,8 +69,10 @@ def test_a_stopped_run_resumes_to_the_same_result(serial_run, tmp_path):
 
 
 def test_training_raises_the_greedy_return(tmp_path):
-    """The frozen greedy policy from a start above the box, before and after 8 episodes."""
-    config = without_strategies()
+    """The paper's learner: the frozen greedy policy from a start above the box, before and
+    after 8 episodes."""
+    config = load_config(PAPER_CONFIG)
+    config.learner.strategies = []
     config.learner.reach = 100.0  # what it learned speaks wherever the frozen run goes
     L = config.learner
     L.initiation_set = [InitiationState([0.0, 0.0, 0.14])]
