@@ -120,6 +120,12 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("evaluation: {episode_time_s: 0}\n", "evaluation.episode_time_s must be a positive"),
     ("demo: {conditions: [windy]}\n", "demo.conditions: unknown condition 'windy'"),
     ("demo: {trials: 0}\n", "demo.trials must be at least 1"),
+    # The validation set is never the test's draws.
+    ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
+     "learner.validation_seed must differ from demo.seed"),
+    ("learner: {grasp_test: squeeze}\n", "learner.grasp_test must be one of none, lift, shake"),
+    ("learner: {trace_decay: 1.5}\n", "learner.trace_decay must be in [0, 1]"),
+    ("learner: {neighbours: 0}\n", "learner.neighbours"),
     ("learner: [1, 2\n", "config.yaml"),
 ])
 def test_bad_config_values_name_the_field(tmp_path, capsys, yaml_text, message):
