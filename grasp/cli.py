@@ -196,7 +196,7 @@ def make_parser():
                       help="the run's folder (default: %(default)s)")
     demo.add_argument("--quick", action="store_true",
                       help="the same steps with short training and a few trials, for a first "
-                           "look (a few minutes; the page says so)")
+                           "look (under two minutes on 2 cores; the page says so)")
     demo.add_argument("--config", default=None,
                       help="YAML over the committed defaults (sections learner, demo, ...)")
     demo.set_defaults(run=_demo)

@@ -53,10 +53,11 @@ TARGETS = {
 # The comparisons that say what learning buys: (first, second), on the same draws.
 PAIRS = (("learned", "rules"), ("learned-alone", "scripted"), ("learned", "scripted"))
 
-# `grasp demo --quick`: the same steps, small (a first look, not results).
+# `grasp demo --quick`: the same steps, small (a first look, not results): short training,
+# one trial per policy and object, at rest only, simulated at training's coarser step.
 QUICK = {"episodes": 8, "episodes_per_round": 4, "value_iteration_depth": 1,
          "initiation_states": 2, "checkpoint_every": 8, "validation_trials": 2,
-         "trials": 1, "moving_trials": 1}
+         "trials": 1, "moving_trials": 1, "conditions": ["static"]}
 
 
 def alone_config(config):
@@ -77,6 +78,9 @@ def make_quick(config):
     L.checkpoint_every = QUICK["checkpoint_every"]
     L.validation_trials = min(L.validation_trials, QUICK["validation_trials"])
     d.trials, d.moving_trials = QUICK["trials"], QUICK["moving_trials"]
+    d.conditions = [c for c in d.conditions if c in QUICK["conditions"]] or QUICK["conditions"]
+    if L.time_step_s > 0:
+        config.plant.time_step = L.time_step_s
     return config
 
 
@@ -165,6 +169,7 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
         "decisions_per_s": decisions_per_s(episodes + episodes_alone),
         "decisions_per_s_total": decisions_per_s_total([(episodes, q), (episodes_alone, q_alone)]),
         "steps_per_s": float(np.median(steps_per_s)),
+        "time_step_ms": 1000 * config.plant.time_step,
         "policy_states": len(q), "policy_query_ms": time_policy_query(q),
         "quality_ms": time_held_grasp_quality(config, demo.train_object),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"})

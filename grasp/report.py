@@ -174,11 +174,13 @@ def _comparisons_table(comparisons):
     for c in comparisons:
         cells = c["cells"] + [dict(c["pooled"], object="all pooled", condition="")]
         for r in cells:
+            # Told apart at the 5% level: green where the first policy wins, red where it loses.
             strong = r["p_value"] < 0.05
+            tone = " class=met" if r["won"] > r["lost"] else " class=missed"
             rows.append(f"<tr><td>{html.escape(c['first'])} vs {html.escape(c['second'])}</td>"
                         f"<td>{c['key']}</td><td>{html.escape(r['object'])}</td>"
                         f"<td>{r['condition']}</td><td>{r['trials']}</td><td>{r['won']}</td>"
-                        f"<td>{r['lost']}</td><td{' class=met' if strong else ''}>"
+                        f"<td>{r['lost']}</td><td{tone if strong else ''}>"
                         f"{r['p_value']:.3g}</td></tr>")
     return ("<table><tr><th>pair</th><th>success</th><th>object</th><th>condition</th>"
             "<th>draws</th><th>won</th><th>lost</th><th>sign test p</th></tr>\n"
@@ -258,8 +260,9 @@ def _write_report(run: Path) -> Path:
         f"<iframe src='{html.escape(r['file'])}' width='860' height='520'></iframe>"
         for r in summary["recordings"])
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in summary.get("notes", []))
-    quick = ("<p class='missed'>A quick run (grasp demo --quick): short training and a few "
-             "trials, a first look at every step; its figures are not results.</p>"
+    quick = ("<p class='missed'>A quick run (grasp demo --quick): 8 training episodes per run, "
+             "one trial per policy and object, at rest only, at training's plant step; a first "
+             "look at every step, whose figures are not results.</p>"
              if summary.get("quick") else "")
     comparisons = summary.get("comparisons", [])
     page = f"""<!DOCTYPE html>
