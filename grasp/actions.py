@@ -20,7 +20,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from grasp import hand
 from grasp.config import ConfigError
-from grasp.state import object_motion
+from grasp.state import FREE_BODY_STATE_SIZE, object_motion
 
 N_ACTUATORS = len(hand.HAND_JOINTS)
 PALM = slice(0, 3)
@@ -79,7 +79,8 @@ class BasisAction(LeafSystem):
         self._max_lead = max_palm_lead_m
         self._command_port = self.DeclareVectorInputPort(name="command", size=2 * N_ACTUATORS)
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N_ACTUATORS)
-        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self._object_port = self.DeclareVectorInputPort(name="object_state",
+                                                          size=FREE_BODY_STATE_SIZE)
         self.DeclareVectorOutputPort("next_command", 2 * N_ACTUATORS, self._calc)
 
     def _calc(self, context, output):

@@ -21,7 +21,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from grasp import actions
+from grasp import actions, hand
 from grasp.config import load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.objects import resolve_object
@@ -92,7 +92,8 @@ def time_replay(config, source, times, values, sim_time):
     trajectory = PiecewisePolynomial.ZeroOrderHold(switch_times,
                                                    np.hstack([values, values[:, -1:]]))
     source_system = builder.AddSystem(TrajectorySource(trajectory))
-    split = builder.AddSystem(Demultiplexer([n - 24, 24]))
+    actuators = len(hand.HAND_JOINTS)  # every hand joint is actuated
+    split = builder.AddSystem(Demultiplexer([n - actuators, actuators]))
     builder.Connect(source_system.get_output_port(), split.get_input_port())
     builder.Connect(split.get_output_port(0),
                     scene.plant.get_desired_state_input_port(scene.hand_instance))

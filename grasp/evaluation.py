@@ -252,6 +252,7 @@ class TableDrive:
         self._limit = 2.0 * distance_m
         plant_context = plant.GetMyContextFromRoot(context)
         self._mass = grasp.object_body.get_mass(plant_context)
+        self._gravity = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
         inspector = grasp.scene_graph.get_query_output_port().Eval(
             grasp.scene_graph.GetMyContextFromRoot(context)).inspector()
         table = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))[0]
@@ -277,7 +278,7 @@ class TableDrive:
         if not self.driving:
             return []
         wanted = self._speed * self._toward
-        f_xy = self._mass * (self.table_friction * 9.81 * self._toward
+        f_xy = self._mass * (self.table_friction * self._gravity * self._toward
                              + self.GAIN_PER_S * (wanted - v))
         push = ExternallyAppliedSpatialForce()
         push.body_index = self.grasp.object_body.index()

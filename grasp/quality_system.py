@@ -22,7 +22,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from grasp import contacts, hand
 from grasp.quality import ferrari_canny
-from grasp.state import object_motion
+from grasp.state import FREE_BODY_STATE_SIZE, object_motion
 
 
 @dataclass
@@ -50,7 +50,8 @@ class GraspQualitySystem(LeafSystem):
         self._edges = edges
         self._contact_port = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate())
-        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self._object_port = self.DeclareVectorInputPort(name="object_state",
+                                                          size=FREE_BODY_STATE_SIZE)
         self._query_port = self.DeclareAbstractInputPort("geometry_query",
                                                          AbstractValue.Make(QueryObject()))
         self._reading = self.DeclareCacheEntry(

@@ -26,7 +26,7 @@ from pydrake.systems.framework import (BasicVector, Diagram, DiagramBuilder, Lea
 from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation
 
 from grasp import hand
-from grasp.state import STATE_SIZE, object_motion
+from grasp.state import FREE_BODY_STATE_SIZE, STATE_SIZE, object_motion
 
 TERM_NAMES = ("Rp", "Rc", "Rq", "Rv", "Re")
 RQ = TERM_NAMES.index("Rq")
@@ -70,7 +70,8 @@ class RewardSystem(LeafSystem):
         self._config = reward_config
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._state_port = self.DeclareVectorInputPort(name="state", size=STATE_SIZE)
-        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self._object_port = self.DeclareVectorInputPort(name="object_state",
+                                                          size=FREE_BODY_STATE_SIZE)
         self._epsilon_port = self.DeclareVectorInputPort(name="epsilon", size=1)
         self._count_port = self.DeclareVectorInputPort(name="segments_in_contact", size=1)
         self._effort_port = self.DeclareVectorInputPort(name="effort", size=1)

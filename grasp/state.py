@@ -23,6 +23,8 @@ STATE_NAMES = (
     + tuple(f"f_{d}" for d in hand.DIGITS)
 )
 STATE_SIZE = len(STATE_NAMES)
+# A free body's state as the plant outputs it: quaternion, position, angular and linear velocity.
+FREE_BODY_STATE_SIZE = 13
 assert STATE_SIZE == 29
 
 _JOINT_INDEX = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
@@ -74,7 +76,8 @@ class GraspStateObserver(LeafSystem):
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N)
-        self._object_port = self.DeclareVectorInputPort(name="object_state", size=13)
+        self._object_port = self.DeclareVectorInputPort(name="object_state",
+                                                          size=FREE_BODY_STATE_SIZE)
         self.DeclareVectorOutputPort("state", STATE_SIZE, self._calc)
 
     def _calc(self, context, output):
