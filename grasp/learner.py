@@ -113,7 +113,9 @@ class LearnerSystem(LeafSystem):
         previous_index = context.get_discrete_state(self._index).get_value()[0]
         if self.settings.training:
             index, _ = self.q.index_for(state)  # within h of it, or stored now
-            values = self.q.q_at(index, state)
+            # Read once: the choice adds the rules to it, the update bootstraps from it alone.
+            learned = self.q.bootstrap(index, state)
+            values = learned + self.q.rule_bonus(state)
             if self.settings.exploration_bonus > 0:
                 values = values + self.settings.exploration_bonus / np.sqrt(
                     1.0 + self.q.tries(index, state))
@@ -129,7 +131,6 @@ class LearnerSystem(LeafSystem):
             self.decisions.append((state.copy(), action, reward))
         if self.settings.training and previous_index >= 0:
             # Bootstrapped from the learned value alone (see QFunction.update).
-            learned = self.q.bootstrap(index, state) if index >= 0 else self.q.learned(state)
             target = reward + self.settings.discount * learned[action]
             self.q.update(int(previous_index), int(previous_action), target,
                           self.settings.learning_rate)
