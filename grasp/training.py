@@ -32,7 +32,7 @@ from grasp.atomic import write_atomically
 from grasp.config import GraspConfig, load_config, validate
 from grasp.diagram import make_grasp_diagram
 from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, run_trial,
-                              training_draw, trial_draws, trial_seed, trial_start)
+                              summarize, training_draw, trial_draws, trial_seed, trial_start)
 from grasp.learner import LearnerSystem, LearningSettings
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
@@ -540,11 +540,12 @@ def _validate(config, q, runner, path, done, progress) -> float:
     L = config.learner
     draws = validation_draws(config)
     jobs = [(q, k, draw, trial_seed(L.validation_seed, k)) for k, draw in enumerate(draws)]
-    records = runner.map(_validation_job, jobs)
+    result = summarize(runner.map(_validation_job, jobs), config.scene.object, "validation",
+                       "static", L.validation_seed, config.evaluation)
     line = {"episodes": done.episodes, "training_wall_s": round(done.wall_s, 2),
-            "trials": len(records), "seed": L.validation_seed,
-            "lift_success_rate": sum(r["lift_success"] for r in records) / len(records),
-            "shake_success_rate": sum(r["shake_success"] for r in records) / len(records),
+            "trials": result["trials"], "seed": L.validation_seed,
+            "lift_success_rate": result["lift_success_rate"],
+            "shake_success_rate": result["shake_success_rate"],
             "states_stored": len(q), "yaw_rad": [round(d.yaw_rad, 6) for d in draws]}
     with open(path, "a", encoding="utf-8") as f:
         f.write(json.dumps(line) + "\n")
@@ -552,7 +553,7 @@ def _validate(config, q, runner, path, done, progress) -> float:
         os.fsync(f.fileno())
     progress(f"validation after {done.episodes} episodes: lift "
              f"{line['lift_success_rate']:.0%}, shake {line['shake_success_rate']:.0%} "
-             f"({len(records)} trials, seed {L.validation_seed})")
+             f"({result['trials']} trials, seed {L.validation_seed})")
     return time.perf_counter() - began
 
 
