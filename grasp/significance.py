@@ -21,6 +21,11 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95):
     return (float(interval.low), float(interval.high))
 
 
+def sign_test(won: int, lost: int) -> float:
+    """The exact two-sided sign test's p-value of won against lost (1 when there are none)."""
+    return float(binomtest(won, won + lost, 0.5).pvalue) if won + lost else 1.0
+
+
 @dataclass
 class PairedComparison:
     first: str
@@ -48,9 +53,8 @@ def paired_comparison(first, second, key="shake", first_name="first",
         trials += 1
         won += ours and not other
         lost += other and not ours
-    p_value = binomtest(won, won + lost, 0.5).pvalue if won + lost else 1.0
     return PairedComparison(first=first_name, second=second_name, key=key, trials=trials,
-                            won=won, lost=lost, p_value=float(p_value))
+                            won=won, lost=lost, p_value=sign_test(won, lost))
 
 
 def pooled(comparisons, first_name="first", second_name="second") -> PairedComparison:
@@ -58,8 +62,7 @@ def pooled(comparisons, first_name="first", second_name="second") -> PairedCompa
     comparisons = list(comparisons)
     won = sum(c.won for c in comparisons)
     lost = sum(c.lost for c in comparisons)
-    p_value = binomtest(won, won + lost, 0.5).pvalue if won + lost else 1.0
     return PairedComparison(first=first_name, second=second_name,
                             key=comparisons[0].key if comparisons else "shake",
                             trials=sum(c.trials for c in comparisons), won=won, lost=lost,
-                            p_value=float(p_value))
+                            p_value=sign_test(won, lost))
