@@ -364,8 +364,6 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
     report["real_time_factor"] = first["real_time_factor"]["median"]
     report["sim_steps_per_s_min"] = first["sim_steps_per_s"]["min"]
     report["sim_steps_per_s_max"] = first["sim_steps_per_s"]["max"]
-    text = json.dumps(report, indent=2)
     if json_path:
-        write_atomically(json_path, text + "\n")
-    out(text)
+        write_atomically(json_path, json.dumps(report, indent=2) + "\n")
     return report

@@ -6,9 +6,12 @@ names it, and exit status 2; no output file is left half-written.
 
 import argparse
 import math
+import os
 import sys
+from pathlib import Path
 
-from grasp.config import ConfigError, load_config
+from grasp.atomic import OutputPathError, check_output_dir, check_output_file
+from grasp.config import SEED_MAX, ConfigError, load_config, validate
 from grasp.evaluation import CONDITIONS
 from grasp.objects import ObjectModelError, resolve_object
 from grasp.qfunction import PolicyFileError
@@ -16,7 +19,13 @@ from grasp.report import ReportError
 from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
 from grasp.training import WorkerDied
 
-USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError, ReportError)
+
+class UsageError(ValueError):
+    """Flags that do not go together, or that would overwrite what the user did not ask to."""
+
+
+USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError, ReportError,
+               OutputPathError, UsageError)
 
 
 def _simulate(args):
@@ -24,13 +33,15 @@ def _simulate(args):
     from grasp.recording import make_meshcat, recorder_for
     from grasp.simulate import describe, run_sequence
 
+    if args.html:
+        check_output_file(args.html, "--html")
     steps = parse_action_sequence(args.actions)
     config = load_config(args.config)
     if args.object is not None:
         config.scene.object = args.object
     if args.object_yaw_deg is not None:
         config.scene.object_yaw_rad = math.radians(args.object_yaw_deg)
-    source = resolve_object(config.scene.object)
+    source = _object_of(config, "--object" if args.object is not None else None)
     meshcat = make_meshcat() if args.html else None
     grasp = make_grasp_diagram(config, source, meshcat=meshcat)
     recorder = recorder_for(grasp) if meshcat is not None else None
@@ -46,36 +57,89 @@ def _simulate(args):
 def _bench(args):
     from grasp.bench import run_bench
 
+    if args.json:
+        check_output_file(args.json, "--json")
+    load_config(args.config)
     objects = tuple(o.strip() for o in args.objects.split(","))
     for name in objects:
-        resolve_object(name)
-    if args.runs < 1:
-        raise ConfigError(f"--runs must be at least 1, got {args.runs}")
+        try:
+            resolve_object(name)
+        except ObjectModelError as e:
+            raise ObjectModelError(f"--objects: {e}") from None
     run_bench(args.json, objects=objects, runs=args.runs, config_path=args.config)
+    if args.json:
+        print(f"wrote {args.json}")
     return 0
+
+
+def _object_of(config, flag=None):
+    """The scene's object, checked; a mistake names where the name came from."""
+    try:
+        return resolve_object(config.scene.object)
+    except ObjectModelError as e:
+        raise ObjectModelError(f"{flag or 'scene.object'}: {e}") from None
+
+
+def _processes(workers):
+    """The --workers flag: None (the config's), 0 (one per core) or a count."""
+    return (os.cpu_count() or 1) if workers == 0 else workers
 
 
 def _train(args):
-    from grasp.training import load_run_config, train
+    from grasp.training import checkpoint_progress, load_run_config, run_files_in, train
 
     if args.resume:
-        config = load_run_config(args.resume)
-        out = args.resume
+        out = Path(args.resume)
+        if args.config:
+            raise UsageError(f"--resume {out} goes on with the run's own config "
+                             f"({out / 'config.yaml'}); --config cannot change it: train anew "
+                             "with --config FILE --out NEW_DIR")
+        if args.out and Path(args.out).resolve() != out.resolve():
+            raise UsageError(f"--resume {out} writes into {out}; --out cannot move it")
+        if args.force:
+            raise UsageError("--force starts a run over; it does not go with --resume")
+        if not (out / "config.yaml").is_file():
+            raise UsageError(f"--resume {out}: not a training run (no config.yaml there)")
+        check_output_dir(out, "--resume")
+        config = load_run_config(out)
+        done = checkpoint_progress(out)
     else:
         if not args.out:
-            raise ConfigError("grasp train needs --out DIR (or --resume DIR)")
+            raise UsageError("grasp train needs --out DIR (or --resume DIR)")
+        out = check_output_dir(args.out, "--out")
+        existing = run_files_in(out)
+        if existing and not args.force:
+            raise UsageError(f"--out {out} already holds a training run "
+                             f"({', '.join(f.name for f in existing)}): go on with it with "
+                             f"--resume {out}, or start it over with --force")
         config = load_config(args.config)
-        out = args.out
+        done = None
+    L = config.learner
     if args.episodes is not None:
-        config.learner.episodes = args.episodes
-    if args.workers is not None:
-        config.learner.workers = args.workers
-    print(f"training on {config.scene.object}: value iteration depth "
-          f"{config.learner.value_iteration_depth} from {len(config.learner.initiation_set)} "
-          f"starts, then {config.learner.episodes} episodes; writing {out}")
-    q = train(config, out, resume=bool(args.resume))
+        if done is not None and args.episodes < done.episodes:
+            raise UsageError(f"--episodes {args.episodes}: the run in {out} has done "
+                             f"{done.episodes} episodes already; going on needs more")
+        L.episodes = args.episodes
+    validate(config)
+    _object_of(config)  # a user's mistake stops here, not in a worker
+    if done is not None and done.episodes >= L.episodes and (
+            done.value_iteration_done or L.value_iteration_depth == 0):
+        print(f"{out} is finished: {done.episodes} of {L.episodes} episodes done; to train "
+              f"longer, grasp train --resume {out} --episodes N with N > {done.episodes}")
+        return 0
+    if args.resume and done is None:
+        print(f"{out} has no checkpoint yet: its run starts over, with its own config")
+    plan = (f"episodes {done.episodes} to {L.episodes}" if done is not None else
+            f"value iteration depth {L.value_iteration_depth} from {len(L.initiation_set)} "
+            f"starts, then {L.episodes} episodes")
+    print(f"training on {config.scene.object}: {plan}; writing {out}")
+    q = train(config, out, resume=done is not None, workers=_processes(args.workers))
     print(f"wrote {out}/policy.npz ({len(q)} states) and {out}/episodes.jsonl")
     return 0
+
+
+def _plural(count, noun):
+    return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
 def _eval(args):
@@ -84,21 +148,20 @@ def _eval(args):
     from grasp.atomic import write_atomically
     from grasp.evaluation import evaluate, make_policy
 
+    if args.json:
+        check_output_file(args.json, "--json")
     config = load_config(args.config)
-    source = resolve_object(args.object)
-    config.scene.object = args.object
-    if args.trials < 1:
-        raise ConfigError(f"--trials must be at least 1, got {args.trials}")
-    if args.workers is not None:
-        if args.workers < 0:
-            raise ConfigError(f"--workers must be at least 0, got {args.workers}")
-        config.evaluation.workers = args.workers
+    if args.object is not None:
+        config.scene.object = args.object
+    source = _object_of(config, "--object" if args.object is not None else None)
     policy = make_policy(args.policy, config)
-    result = evaluate(config, source, policy, args.trials, args.seed, args.condition)
-    print(f"{source.name}, {policy.name}: lift {result['lift_success_rate']:.0%} "
-          f"(95% {result['lift_ci95'][0]:.0%}–{result['lift_ci95'][1]:.0%}), shake "
-          f"{result['shake_success_rate']:.0%} (95% {result['shake_ci95'][0]:.0%}–"
-          f"{result['shake_ci95'][1]:.0%}) over {args.trials} trials")
+    result = evaluate(config, source, policy, args.trials, args.seed, args.condition,
+                      workers=_processes(args.workers))
+    print(f"{source.name} {args.condition}, {policy.name}: lift "
+          f"{result['lift_success_rate']:.0%} (95% {result['lift_ci95'][0]:.0%}–"
+          f"{result['lift_ci95'][1]:.0%}), shake {result['shake_success_rate']:.0%} (95% "
+          f"{result['shake_ci95'][0]:.0%}–{result['shake_ci95'][1]:.0%}) over "
+          f"{_plural(args.trials, 'trial')}, seed {args.seed}")
     if args.json:
         write_atomically(args.json, json.dumps(result, indent=2) + "\n")
         print(f"wrote {args.json}")
@@ -106,9 +169,16 @@ def _eval(args):
 
 
 def _demo(args):
-    from grasp.demo import run_demo
+    from grasp.demo import run_demo, run_files
 
-    run_demo(args.out, config_path=args.config, quick=args.quick)
+    out = check_output_dir(args.out, "--out")
+    existing = run_files(out)
+    if existing and not args.force:
+        raise UsageError(f"--out {out} already holds a demo run "
+                         f"({', '.join(f.name for f in existing[:3])}"
+                         f"{', ...' if len(existing) > 3 else ''}): replace it with --force, "
+                         "or give another --out")
+    run_demo(out, config_path=args.config, quick=args.quick)
     return 0
 
 
@@ -119,8 +189,40 @@ def _report(args):
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Ends a mistake on the command line with one line, as every other mistake ends."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _count(low):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
+        return value
+    parse.__name__ = f"a whole number >= {low}"
+    return parse
+
+
+def _seed(text):
+    value = _count(0)(text)
+    if value > SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be at most {SEED_MAX} (Drake's random "
+                                         f"generator takes 32-bit seeds), got {value}")
+    return value
+
+
+CONFIG_HELP = "a YAML file read over the committed defaults, grasp/configs/default.yaml " \
+    "(default: none, the defaults alone)"
+
+
 def make_parser():
-    parser = argparse.ArgumentParser(prog="grasp", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="grasp", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     simulate = sub.add_parser(
@@ -130,35 +232,51 @@ def make_parser():
                     "as a self-contained HTML file.")
     simulate.add_argument("--object", default=None,
                           help="a shipped object (box, mug, banana) or a path to an SDF file "
-                               "with one free body (default: the config's, box)")
+                               "with one free body (default: the config's scene.object, box)")
     simulate.add_argument("--actions", default=SCRIPTED_GRASP,
-                          help=f"name:seconds,... (default {SCRIPTED_GRASP})")
-    simulate.add_argument("--html", default=None, help="write the recording here")
-    simulate.add_argument("--config", default=None, help="a YAML file over the defaults")
-    simulate.add_argument("--object-yaw-deg", type=float, default=None,
-                          help="turn the object about the vertical")
+                          help="name:seconds,... (default: %(default)s)")
+    simulate.add_argument("--html", default=None, metavar="FILE",
+                          help="write the recording to FILE (default: no recording)")
+    simulate.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
+    simulate.add_argument("--object-yaw-deg", type=float, default=None, metavar="DEG",
+                          help="turn the object about the vertical (default: the config's "
+                               "scene.object_yaw_rad, 0)")
     simulate.set_defaults(run=_simulate)
 
     bench = sub.add_parser("bench", help="time the scripted grasp; write figures as JSON",
                            description="Times the scripted grasp with every system of the "
                                        "diagram in place, against the plant alone replaying "
-                                       "the same commands.")
-    bench.add_argument("--json", default=None, help="write the figures here")
-    bench.add_argument("--objects", default="box,mug,banana")
-    bench.add_argument("--runs", type=int, default=5)
-    bench.add_argument("--config", default=None)
+                                       "the same commands; then the grasp quality, the "
+                                       "learner and memory. Prints the figures.")
+    bench.add_argument("--json", default=None, metavar="FILE",
+                       help="also write every figure to FILE as JSON (default: none)")
+    bench.add_argument("--objects", default="box,mug,banana", metavar="NAMES",
+                       help="comma-separated objects to time (default: %(default)s)")
+    bench.add_argument("--runs", type=_count(1), default=5, metavar="N",
+                       help="timed runs per object; the median is reported (default: "
+                            "%(default)s)")
+    bench.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
     bench.set_defaults(run=_bench)
 
     train = sub.add_parser("train", help="train a policy from a YAML config",
                            description="Value iteration from the initiation set, then SARSA "
                                        "episodes; writes DIR/policy.npz (also the checkpoint), "
                                        "DIR/episodes.jsonl and DIR/config.yaml.")
-    train.add_argument("--config", default=None, help="a YAML file over the defaults")
-    train.add_argument("--out", default=None, help="the run's folder")
+    train.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
+    train.add_argument("--out", default=None, metavar="DIR",
+                       help="the run's folder; one that holds a run is refused (see --resume "
+                            "and --force)")
     train.add_argument("--resume", default=None, metavar="DIR",
-                       help="go on from the last checkpoint of the run in DIR")
-    train.add_argument("--episodes", type=int, default=None, help="override learner.episodes")
-    train.add_argument("--workers", type=int, default=None, help="override learner.workers")
+                       help="go on from the last checkpoint of the run in DIR, with its own "
+                            "config (DIR/config.yaml)")
+    train.add_argument("--force", action="store_true",
+                       help="start over in an --out that holds a run, replacing it")
+    train.add_argument("--episodes", type=_count(0), default=None, metavar="N",
+                       help="train to N episodes in all, recorded in DIR/config.yaml "
+                            "(default: the config's learner.episodes)")
+    train.add_argument("--workers", type=_count(0), default=None, metavar="N",
+                       help="processes, 0 = one per core; results do not depend on it "
+                            "(default: the config's learner.workers, 0)")
     train.set_defaults(run=_train)
 
     evaluation = sub.add_parser(
@@ -167,21 +285,29 @@ def make_parser():
                     "object's yaw over the whole circle, its mass (x0.7 to x1.5) and the "
                     "hand-object friction (0.5 to 1.0) (ranges: the config's evaluation "
                     "section); the policy runs its episode; then the palm lifts and the object "
-                    "is pushed along ±x, ±y, ±z (10 m/s² x its mass).")
+                    "is pushed along ±x, ±y, ±z (10 m/s² x its mass). Trials are numbered "
+                    "from 0, on the console and in the JSON.")
     evaluation.add_argument("--policy", required=True,
                             help="a policy file (.npz from grasp train), or scripted, random, "
                                  "rules (the config's strategy rules alone, untrained)")
-    evaluation.add_argument("--object", default="box",
-                            help="a shipped object (box, mug, banana) or an SDF path")
-    evaluation.add_argument("--trials", type=int, default=20)
-    evaluation.add_argument("--seed", type=int, default=0)
-    evaluation.add_argument("--json", default=None, help="write the results here")
+    evaluation.add_argument("--object", default=None,
+                            help="a shipped object (box, mug, banana) or an SDF path "
+                                 "(default: the config's scene.object, box)")
+    evaluation.add_argument("--trials", type=_count(1), default=20, metavar="N",
+                            help="trials to run (default: %(default)s)")
+    evaluation.add_argument("--seed", type=_seed, default=1,
+                            help="the draws' seed; trial k of a seed is the same draw for "
+                                 "every policy (default: %(default)s, the demo's test draws)")
+    evaluation.add_argument("--json", default=None, metavar="FILE",
+                            help="write the results and every trial to FILE (default: none)")
     evaluation.add_argument("--condition", choices=CONDITIONS, default="static",
                             help="static: the object at rest on the table; moving: it starts "
-                                 "8 cm away and slides toward the hand at 0.1-0.3 m/s")
-    evaluation.add_argument("--workers", type=int, default=None,
-                            help="processes (default: the config's, 0 = one per core)")
-    evaluation.add_argument("--config", default=None)
+                                 "8 cm away and slides toward the hand at 0.1-0.3 m/s "
+                                 "(default: %(default)s)")
+    evaluation.add_argument("--workers", type=_count(0), default=None, metavar="N",
+                            help="processes, 0 = one per core; results do not depend on it "
+                                 "(default: the config's evaluation.workers, 0)")
+    evaluation.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
     evaluation.set_defaults(run=_eval)
 
     demo = sub.add_parser(
@@ -192,20 +318,27 @@ def make_parser():
                     "(static and moving) on the same draws, records a trial on each object and "
                     "writes DIR/index.html, DIR/policy.npz, DIR/policy_alone.npz and the "
                     "results under DIR.")
-    demo.add_argument("--out", default="reports/demo",
-                      help="the run's folder (default: %(default)s)")
+    demo.add_argument("--out", default="reports/demo", metavar="DIR",
+                      help="the run's folder; one that holds a demo run is refused (see "
+                           "--force) (default: %(default)s)")
+    demo.add_argument("--force", action="store_true",
+                      help="replace the demo run that --out holds")
     demo.add_argument("--quick", action="store_true",
                       help="the same steps with short training and a few trials, for a first "
                            "look (under two minutes on 2 cores; the page says so)")
-    demo.add_argument("--config", default=None,
-                      help="YAML over the committed defaults (sections learner, demo, ...)")
+    demo.add_argument("--config", default=None, metavar="FILE",
+                      help="a YAML file read over the committed defaults (sections learner, "
+                           "demo, ...; default: none)")
     demo.set_defaults(run=_demo)
 
     report = sub.add_parser("report", help="rebuild the HTML report of a run directory",
-                            description="Rebuilds RUN_DIR/index.html from the files grasp "
-                                        "demo wrote there (summary.json, episodes.jsonl, "
-                                        "config.yaml, the recordings).")
-    report.add_argument("run_dir")
+                            description="Writes RUN_DIR/index.html from the files a run wrote "
+                                        "there: a grasp demo run (summary.json, the training "
+                                        "logs, config.yaml, the recordings), or a grasp train "
+                                        "run (episodes.jsonl, config.yaml, validation.jsonl): "
+                                        "its learning curves.")
+    report.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by grasp demo "
+                                                           "or grasp train")
     report.set_defaults(run=_report)
     return parser
 
@@ -221,6 +354,14 @@ def main(argv=None):
     except WorkerDied as e:  # not the user's input: a fault of the run, reported, exit 3
         print(f"grasp {args.command}: error: {e}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        resume = " (grasp train --resume DIR goes on from its last checkpoint)" \
+            if args.command == "train" else ""
+        print(f"grasp {args.command}: interrupted{resume}", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the output's reader went away (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

@@ -5,7 +5,9 @@ committed defaults (`grasp/configs/default.yaml`) with `pydrake.common.yaml.yaml
 then checks ranges, so that a bad value stops with a message naming the field.
 """
 
+import difflib
 import math
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +23,8 @@ PAPER_CONFIG = CONFIG_DIR / "paper.yaml"  # the learner as the paper has it
 
 
 GRASP_TESTS = ("none", "lift", "shake")
+# Drake's RandomGenerator (mt19937) takes a 32-bit unsigned seed.
+SEED_MAX = 2**32 - 1
 
 
 class ConfigError(ValueError):
@@ -336,10 +340,12 @@ def _validate_learner(config: GraspConfig):
         _check_positive(f"learner.{name}", getattr(L, name))
     for name, low in (("value_iteration_depth", 0), ("episodes", 0), ("episodes_per_round", 1),
                       ("neighbours", 1),
-                      ("workers", 0), ("checkpoint_every", 1), ("seed", 0),
-                      ("validation_trials", 0), ("validation_seed", 0)):
+                      ("workers", 0), ("checkpoint_every", 1),
+                      ("validation_trials", 0)):
         if getattr(L, name) < low:
             raise ConfigError(f"learner.{name} must be at least {low}, got {getattr(L, name)}")
+    for name in ("seed", "validation_seed"):
+        check_seed(f"learner.{name}", getattr(L, name))
     if not L.initiation_set:
         raise ConfigError("learner.initiation_set is empty: training needs at least one start")
     for k, start in enumerate(L.initiation_set):
@@ -385,8 +391,12 @@ def _validate_demo(d: DemoConfig):
         if condition not in ("static", "moving"):
             raise ConfigError(f"demo.conditions: unknown condition {condition!r}; expected "
                               "static or moving")
-    if d.seed < 0:
-        raise ConfigError(f"demo.seed must be at least 0, got {d.seed}")
+    check_seed("demo.seed", d.seed)
+
+
+def check_seed(name, seed):
+    if not 0 <= seed <= SEED_MAX:
+        raise ConfigError(f"{name} must be an integer from 0 to {SEED_MAX}, got {seed}")
 
 
 def load_config(path=None) -> GraspConfig:
@@ -406,7 +416,11 @@ def _load_yaml(path: Path, defaults: GraspConfig) -> GraspConfig:
         # yaml_load_typed reports unknown fields and type errors without the field's name;
         # keep its words, and add the file and the field where we can find it.
         message = " ".join(str(e).split())
-        field_name = _field_with_wrong_type(GraspConfig, _read_yaml_or_none(path))
+        data = _read_yaml_or_none(path)
+        unknown = _unknown_field(GraspConfig, data)
+        if unknown:
+            raise ConfigError(f"{path}: {unknown}") from None
+        field_name = _field_with_wrong_type(GraspConfig, data)
         where = f"{field_name}: " if field_name else ""
         raise ConfigError(f"{path}: {where}{message}") from None
 
@@ -416,6 +430,40 @@ def _read_yaml_or_none(path):
         return yaml.safe_load(path.read_text())
     except yaml.YAMLError:
         return None
+
+
+def _unknown_field(schema, data, prefix=""):
+    """What to say of the first field the schema does not have, with its section and the
+    fields the section does have; None when every field is known."""
+    if hasattr(schema, "__fields__"):  # a pydrake config class (plant)
+        fields = {f.name: f for f in schema.__fields__}
+    elif hasattr(schema, "__dataclass_fields__"):
+        fields = schema.__dataclass_fields__
+    else:
+        return None
+    if isinstance(data, list):  # a list of dataclasses (the initiation set, the rules)
+        for k, item in enumerate(data):
+            found = _unknown_field(schema, item, f"{prefix[:-1]}[{k}].")
+            if found:
+                return found
+        return None
+    if not isinstance(data, dict):
+        return None
+    for name, value in data.items():
+        spec = fields.get(name)
+        if spec is None:
+            section = prefix[:-1] or "the top level"
+            near = difflib.get_close_matches(str(name), fields, n=1)
+            hint = f" (did you mean {prefix}{near[0]}?)" if near else ""
+            return (f"unknown field {prefix}{name}{hint}; {section} has "
+                    f"{', '.join(sorted(fields))}")
+        kind = getattr(spec, "type", None)
+        if typing.get_origin(kind) is list:
+            kind = typing.get_args(kind)[0]
+        found = _unknown_field(kind, value, f"{prefix}{name}.")
+        if found:
+            return found
+    return None
 
 
 def _field_with_wrong_type(schema, data, prefix=""):

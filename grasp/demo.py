@@ -32,11 +32,12 @@ from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
 from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate,
                               rules_policy, run_trial, trial_draws, trial_seed)
-from grasp.objects import resolve_object
+from grasp.objects import ObjectModelError, resolve_object
 from grasp.qfunction import QFunction
-from grasp.report import read_episodes, target_verdicts, write_report
+from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
+                          write_report)
 from grasp.significance import paired_comparison, pooled
-from grasp.training import RunFiles, train
+from grasp.training import RunFiles, run_files_in, train
 
 POLICIES = ("learned", "learned-alone", "rules", "scripted", "random")
 ALONE_FILES = RunFiles.named("alone")
@@ -58,6 +59,16 @@ PAIRS = (("learned", "rules"), ("learned-alone", "scripted"), ("learned", "scrip
 QUICK = {"episodes": 8, "episodes_per_round": 4, "value_iteration_depth": 1,
          "initiation_states": 2, "checkpoint_every": 8, "validation_trials": 2,
          "trials": 1, "moving_trials": 1, "conditions": ["static"]}
+
+
+SUMMARY = "summary.json"
+
+
+def run_files(out_dir) -> list:
+    """The files of a demo run that `out_dir` already holds (its summary, its two runs)."""
+    out_dir = Path(out_dir)
+    summary = [out_dir / SUMMARY] if (out_dir / SUMMARY).exists() else []
+    return summary + run_files_in(out_dir) + run_files_in(out_dir, ALONE_FILES)
 
 
 def alone_config(config):
@@ -99,9 +110,15 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
     if quick:
         make_quick(config)
     demo = config.demo
-    for name in demo.objects:
-        resolve_object(name)  # a bad name stops here, before any work
+    for field, name in (("demo.train_object", demo.train_object),
+                        *(("demo.objects", name) for name in demo.objects)):
+        try:
+            resolve_object(name)  # a bad name stops here, before any work
+        except ObjectModelError as e:
+            raise ObjectModelError(f"{field}: {e}") from None
     config.scene.object = demo.train_object
+    # From here the folder is this run's: an earlier summary would describe other policies.
+    (out_dir / SUMMARY).unlink(missing_ok=True)
     timing = {}
 
     out(f"[1/5] training on {demo.train_object} with the strategy rules: "
@@ -181,7 +198,7 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
                "quality_trace": quality_trace, "timing": timing,
                "notes": notes(evaluations, comparisons)}
     timing["demo_s"] = time.perf_counter() - started
-    write_atomically(out_dir / "summary.json", json.dumps(summary, indent=1) + "\n")
+    write_atomically(out_dir / SUMMARY, json.dumps(summary, indent=1) + "\n")
     page = write_report(out_dir)
     out(f"wrote {page}, {out_dir / RunFiles().policy} and {out_dir / ALONE_FILES.policy} in "
         f"{time.perf_counter() - started:.0f} s")
@@ -218,13 +235,6 @@ def compare(evaluations):
                             "pooled": pooled([c for _, _, c in found], first,
                                              second).as_dict()})
     return out
-
-
-def decisions_per_s(episodes):
-    """Decisions per second of training, per process: decisions over the episodes' own wall
-    time (the total across processes is this times the workers)."""
-    wall = sum(e["wall_s"] for e in episodes)
-    return sum(e["length"] for e in episodes) / wall if wall > 0 else 0.0
 
 
 def decisions_per_s_total(runs):

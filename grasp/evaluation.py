@@ -423,7 +423,9 @@ def trial_draws(seed, trials, ranges):
 
 
 def trial_seed(seed, trial):
-    return seed * 100003 + trial
+    """The seed of trial (or training episode) `trial` of a run seeded `seed`: distinct for
+    every trial below 100,003, and within the 32 bits Drake's RandomGenerator takes."""
+    return (seed * 100003 + trial) % 2**32
 
 
 # Evaluation seeds lie below 2^31; the starts training draws come from seeds at or above it,
@@ -458,7 +460,8 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
     def report(record):
         records.append(record)
         note = f" ({record['error']})" if record["error"] else ""
-        out(f"  {source.name} {condition} {policy.name}: trial {len(records)}/{trials} lift "
+        out(f"  {source.name} {condition} {policy.name}: trial {record['trial']} "
+            f"({len(records)} of {trials}) lift "
             f"{'ok' if record['lift_success'] else 'no'}, shake "
             f"{'ok' if record['shake_success'] else 'no'}{note}")
 

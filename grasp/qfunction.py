@@ -303,6 +303,9 @@ class QFunction:
         path = Path(path)
         if not path.is_file():
             raise PolicyFileError(f"{path}: no such policy file")
+        if not zipfile.is_zipfile(path):
+            raise PolicyFileError(f"{path}: not a readable policy file: not an .npz archive "
+                                  "(a policy is the .npz file grasp train writes)")
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in ("states", "values", "visits", "bonus",

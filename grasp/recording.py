@@ -4,6 +4,8 @@ A recording replays transforms only (contact forces do not replay), so it costs 
 while the simulation runs. The HTML file inlines meshcat's JavaScript and needs no network.
 """
 
+import logging
+
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 
@@ -11,10 +13,17 @@ from grasp.atomic import write_atomically
 
 
 def make_meshcat() -> Meshcat:
-    """A meshcat server on localhost only, for recording (nothing needs to connect to it)."""
+    """A meshcat server on localhost only, for recording: nothing needs to connect to it, so
+    its "listening for connections" line, which would mislead, is not logged."""
     params = MeshcatParams()
     params.host = "localhost"
-    return Meshcat(params)
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(params)
+    finally:
+        drake_log.setLevel(level)
 
 
 CAMERA_DIRECTION = (-0.55, -0.75, 0.45)

@@ -1,10 +1,12 @@
 """The HTML report of a run directory (`grasp demo` writes one; `grasp report DIR` rebuilds it).
 
-It reads only files in DIR: `summary.json` (the evaluations, timings, recordings and the
-quality trace the demo measured), `episodes.jsonl` (the training log) and `config.yaml`, and
-writes `index.html` with two images beside it, `learning_curve.svg` and `quality.svg`. The page
-embeds the meshcat recordings (`<object>.html`, each self-contained) in frames and loads no
-script from anywhere else, so it opens offline.
+For a demo run it reads only files in DIR: `summary.json` (the evaluations, timings,
+recordings and the quality trace the demo measured), the training logs (`episodes*.jsonl`,
+`validation*.jsonl`) and `config.yaml`, and writes `index.html` with its SVG images beside it.
+The page embeds the meshcat recordings (`<object>.html`, each self-contained) in frames and
+loads no script from anywhere else, so it opens offline. For a folder `grasp train` wrote (no
+`summary.json`), the page shows that run's learning curves, how its episodes ended, and its
+validation success.
 """
 
 import html
@@ -28,8 +30,8 @@ def _read_json(path: Path):
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ReportError(f"{path}: missing (is this a directory written by grasp demo?)") \
-            from None
+        raise ReportError(f"{path}: missing; {path.parent} is neither a grasp demo run "
+                          "(summary.json) nor a grasp train run (episodes.jsonl)") from None
     except json.JSONDecodeError as e:
         raise ReportError(f"{path}: not valid JSON ({e})") from None
 
@@ -101,7 +103,7 @@ def svg_plot(series, x_label, y_label, title, width=640, height=300, y_range=Non
 RUN_COLOURS = {"learned": ("#1f77b4", "#9ecae1"), "learned-alone": ("#d62728", "#fc9272")}
 
 
-def learning_curve_svg(runs, window=20):
+def learning_curve_svg(runs, window=20, object_name="box"):
     """The share of training episodes that ended in a grasp, over the last `window`, for each
     run ({name: rows of episodes.jsonl})."""
     series = []
@@ -113,7 +115,27 @@ def learning_curve_svg(runs, window=20):
                        RUN_COLOURS.get(name, ("#333333",))[0]))
     return svg_plot(series, "training episode",
                     f"share of the last {window} that grasped",
-                    "Training episodes ending in a grasp, on the box", y_range=(0.0, 1.0))
+                    f"Training episodes ending in a grasp, on the {object_name}",
+                    y_range=(0.0, 1.0))
+
+
+def return_curve_svg(episodes, window=20):
+    """Each training episode's return, and its mean over the last `window`."""
+    returns = [e["return"] for e in episodes]
+    means = [float(np.mean(returns[max(0, k + 1 - window):k + 1])) for k in range(len(returns))]
+    xs = [e["episode"] for e in episodes]
+    low, high = (min(returns), max(returns)) if returns else (0.0, 1.0)
+    return svg_plot([("return", xs, returns, "#9ecae1"),
+                     (f"mean of the last {window}", xs, means, "#1f77b4")],
+                    "training episode", "return (undiscounted)", "Training episode returns",
+                    y_range=(low, high if high > low else low + 1.0))
+
+
+def decisions_per_s(episodes):
+    """Decisions per second of training, per process: decisions over the episodes' own wall
+    time (the total across processes is this times the workers)."""
+    wall = sum(e["wall_s"] for e in episodes)
+    return sum(e["length"] for e in episodes) / wall if wall > 0 else 0.0
 
 
 def validation_svgs(curves):
@@ -216,12 +238,91 @@ def _ranges_text(ranges):
 
 
 def write_report(run_dir) -> Path:
-    """Builds DIR/index.html (and its two SVG images) from the files in DIR."""
+    """Builds DIR/index.html (and its SVG images) from the files in DIR: a demo run's page,
+    or, for a folder `grasp train` wrote, the page of its training."""
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise ReportError(f"{run}: no such run directory")
+    if not (run / "summary.json").exists() and (run / "episodes.jsonl").exists():
+        return _write_training_report(run)
     try:
-        return _write_report(Path(run_dir))
+        return _write_report(run)
     except (KeyError, TypeError) as e:
-        raise ReportError(f"{Path(run_dir) / 'summary.json'}: not the summary grasp demo "
+        raise ReportError(f"{run / 'summary.json'}: not the summary grasp demo "
                           f"writes (missing or malformed field {e})") from None
+
+
+PAGE_STYLE = """<style>body{font-family:sans-serif;margin:2em;max-width:1000px}
+td,th{padding:3px 9px;text-align:left;border-bottom:1px solid #ddd}
+.ci{color:#666;font-size:90%} .met{color:#176b1c} .missed{color:#b00020;font-weight:bold}
+iframe{border:1px solid #ccc} pre{background:#f6f6f6;padding:1em;overflow:auto}</style>"""
+
+
+def _write_training_report(run: Path) -> Path:
+    """The page of a `grasp train` run: its learning curves, how its episodes ended, and its
+    validation success when it validated."""
+    import yaml
+
+    episodes = read_episodes(run / "episodes.jsonl")
+    if not episodes:
+        raise ReportError(f"{run / 'episodes.jsonl'}: no episode logged yet")
+    config_path = run / "config.yaml"
+    config_text = config_path.read_text(encoding="utf-8") if config_path.exists() \
+        else "(config.yaml missing)"
+    try:
+        scene = (yaml.safe_load(config_text) or {}).get("scene", {})
+        object_name = str(scene.get("object", "box")) if isinstance(scene, dict) else "box"
+    except yaml.YAMLError:
+        object_name = "(unreadable config.yaml)"
+    try:
+        images = [("learning_curve.svg", learning_curve_svg({"learned": episodes},
+                                                            object_name=object_name)),
+                  ("returns.svg", return_curve_svg(episodes))]
+        validation = read_episodes(run / "validation.jsonl")
+        if validation:
+            images += zip(("validation_episodes.svg", "validation_time.svg"),
+                          validation_svgs({"learned": validation}))
+        ends = {}
+        for e in episodes:
+            ends[e["end"]] = ends.get(e["end"], 0) + 1
+        grasped = sum(bool(e["grasped"]) for e in episodes)
+        rows = [("episodes logged", f"{len(episodes)} (last: {episodes[-1]['episode']})"),
+                ("ended in a grasp", f"{grasped} ({grasped / len(episodes):.0%})"),
+                ("how they ended", ", ".join(f"{k} {v}" for k, v in sorted(ends.items()))),
+                ("states stored", f"{episodes[-1]['states_stored']}"),
+                ("episodes' own wall time (s)", f"{sum(e['wall_s'] for e in episodes):.0f}"),
+                ("decisions per second, per process", f"{decisions_per_s(episodes):.1f}")]
+        if validation:
+            last = validation[-1]
+            rows.append((f"validation after {last['episodes']} episodes "
+                         f"({last['trials']} trials, seed {last['seed']})",
+                         f"lift {last['lift_success_rate']:.0%}, shake "
+                         f"{last['shake_success_rate']:.0%}"))
+    except (KeyError, TypeError) as e:
+        raise ReportError(f"{run / 'episodes.jsonl'}: not the log grasp train writes "
+                          f"(missing or malformed field {e})") from None
+    for name, svg in images:
+        write_atomically(run / name, svg)
+    table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td></tr>"
+                      for a, b in rows)
+    pictures = "".join(f'<p><img src="{name}" alt="{name[:-4].replace("_", " ")}"></p>'
+                       for name, _ in images)
+    page = f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>grasp: training on the {html.escape(object_name)}
+</title>{PAGE_STYLE}</head><body>
+<h1>Training on the {html.escape(object_name)}</h1>
+<p>A run of <code>grasp train</code>, from the files in its folder: the log of its episodes,
+its config and, when it validated, the frozen greedy policy's success on the validation set
+at every checkpoint. <code>grasp eval --policy policy.npz</code> measures the policy itself.</p>
+<table>{table}</table>
+{pictures}
+<h2>Config used</h2>
+<pre>{html.escape(config_text)}</pre>
+</body></html>
+"""
+    path = run / "index.html"
+    write_atomically(path, page)
+    return path
 
 
 # The demo's two training runs: their file names in the run folder.
@@ -230,8 +331,6 @@ RUNS = {"learned": ("episodes.jsonl", "validation.jsonl"),
 
 
 def _write_report(run: Path) -> Path:
-    if not run.is_dir():
-        raise ReportError(f"{run}: no such run directory")
     summary = _read_json(run / "summary.json")
     config_text = (run / "config.yaml").read_text(encoding="utf-8") \
         if (run / "config.yaml").exists() else "(config.yaml missing)"
@@ -267,10 +366,7 @@ def _write_report(run: Path) -> Path:
     comparisons = summary.get("comparisons", [])
     page = f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>grasp: trained on the box, tried on the unseen</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1000px}}
-td,th{{padding:3px 9px;text-align:left;border-bottom:1px solid #ddd}}
-.ci{{color:#666;font-size:90%}} .met{{color:#176b1c}} .missed{{color:#b00020;font-weight:bold}}
-iframe{{border:1px solid #ccc}} pre{{background:#f6f6f6;padding:1em;overflow:auto}}</style>
+{PAGE_STYLE}
 </head><body>
 {quick}
 <h1>Trained on the box, tried on the unseen mug and banana</h1>

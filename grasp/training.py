@@ -434,14 +434,18 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
     if resume:
         q = QFunction.load(policy_path, expect_state_names=STATE_NAMES,
                            expect_action_names=ACTION_NAMES)
-        done = q.metadata.get("training", {})
-        progress_done = _Progress(int(done.get("episodes_done", 0)),
-                                  bool(done.get("value_iteration_done", False)),
-                                  int(done.get("grasps", 0)), float(done.get("wall_s", 0.0)))
+        progress_done = _progress_of(q)
+        # The config goes on as given (a resume may ask for more episodes): the run's files
+        # say what it was trained with.
+        write_atomically(out / files.config, yaml_dump_typed(config))
+        q.metadata["config_yaml"] = yaml_dump_typed(config)
         _truncate_log(log_path, progress_done.episodes)
         _truncate_log(out / files.validation, progress_done.episodes + 1, key="episodes")
     else:
         out.mkdir(parents=True, exist_ok=True)
+        # A run starts over: nothing of an earlier one in DIR may pass for its checkpoint.
+        for stale in (policy_path, out / files.validation):
+            stale.unlink(missing_ok=True)
         write_atomically(out / files.config, yaml_dump_typed(config))
         q = make_qfunction(config)
         q.metadata["config_yaml"] = yaml_dump_typed(config)
@@ -497,7 +501,7 @@ def _train_rounds(config, q, runner, out, files, settings, done, progress,
     first_episode, wall_at_first = done.episodes, done.wall_s
     while done.episodes < total:
         count = min(L.episodes_per_round, total - done.episodes)
-        jobs = [(q, e, L.seed * 100003 + e, e % len(L.initiation_set))
+        jobs = [(q, e, trial_seed(L.seed, e), e % len(L.initiation_set))
                 for e in range(done.episodes, done.episodes + count)]
         results = runner.map(_episode_job, jobs)
         with open(log_path, "a", encoding="utf-8") as log:
@@ -559,6 +563,29 @@ def _validate(config, q, runner, path, done, progress) -> float:
 
 def _validated(path: Path) -> bool:
     return path.exists() and path.stat().st_size > 0
+
+
+def _progress_of(q: QFunction) -> _Progress:
+    done = q.metadata.get("training", {})
+    return _Progress(int(done.get("episodes_done", 0)),
+                     bool(done.get("value_iteration_done", False)),
+                     int(done.get("grasps", 0)), float(done.get("wall_s", 0.0)))
+
+
+def checkpoint_progress(run_dir, files=RunFiles()):
+    """How far the run in `run_dir` has come by its last checkpoint (None: no checkpoint)."""
+    path = Path(run_dir) / files.policy
+    if not path.exists():
+        return None
+    return _progress_of(QFunction.load(path, expect_state_names=STATE_NAMES,
+                                       expect_action_names=ACTION_NAMES))
+
+
+def run_files_in(run_dir, files=RunFiles()) -> list:
+    """The files of a training run that `run_dir` already holds."""
+    return [Path(run_dir) / name for name in (files.config, files.log, files.policy,
+                                              files.validation)
+            if (Path(run_dir) / name).exists()]
 
 
 def _checkpoint(q, path, done: _Progress):
