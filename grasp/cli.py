@@ -171,7 +171,7 @@ def _eval(args):
 def _demo(args):
     from grasp.demo import run_demo, run_files
 
-    out = check_output_dir(args.out, "--out")
+    out = check_output_dir(args.out or (QUICK_OUT if args.quick else DEMO_OUT), "--out")
     existing = run_files(out)
     if existing and not args.force:
         raise UsageError(f"--out {out} already holds a demo run "
@@ -217,6 +217,7 @@ def _seed(text):
     return value
 
 
+DEMO_OUT, QUICK_OUT = "reports/demo", "reports/demo_quick"
 CONFIG_HELP = "a YAML file read over the committed defaults, grasp/configs/default.yaml " \
     "(default: none, the defaults alone)"
 
@@ -265,10 +266,10 @@ def make_parser():
     train.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
     train.add_argument("--out", default=None, metavar="DIR",
                        help="the run's folder; one that holds a run is refused (see --resume "
-                            "and --force)")
+                            "and --force) (no default: --out or --resume is needed)")
     train.add_argument("--resume", default=None, metavar="DIR",
                        help="go on from the last checkpoint of the run in DIR, with its own "
-                            "config (DIR/config.yaml)")
+                            "config (DIR/config.yaml) (default: a new run, in --out)")
     train.add_argument("--force", action="store_true",
                        help="start over in an --out that holds a run, replacing it")
     train.add_argument("--episodes", type=_count(0), default=None, metavar="N",
@@ -318,9 +319,9 @@ def make_parser():
                     "(static and moving) on the same draws, records a trial on each object and "
                     "writes DIR/index.html, DIR/policy.npz, DIR/policy_alone.npz and the "
                     "results under DIR.")
-    demo.add_argument("--out", default="reports/demo", metavar="DIR",
+    demo.add_argument("--out", default=None, metavar="DIR",
                       help="the run's folder; one that holds a demo run is refused (see "
-                           "--force) (default: %(default)s)")
+                           f"--force) (default: {DEMO_OUT}, or {QUICK_OUT} with --quick)")
     demo.add_argument("--force", action="store_true",
                       help="replace the demo run that --out holds")
     demo.add_argument("--quick", action="store_true",
