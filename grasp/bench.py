@@ -200,7 +200,8 @@ def bench_learner(out=print, episodes=32):
     real, queries = q.states[:split], q.states[split:]
     rng = np.random.default_rng(0)
     report = {"decisions_per_s": decisions / serial_s, "parallel_speedup": serial_s / parallel_s,
-              "parallel_identical_to_serial": identical, "training_states": len(q)}
+              "parallel_identical_to_serial": identical, "training_states": len(q),
+              "table_training_states": len(real), "query_states": len(queries)}
     scales = q.scales
     for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
         # Real training states; beyond those, copies of them jittered by a tenth of a scale
@@ -216,12 +217,13 @@ def bench_learner(out=print, episodes=32):
             table.greedy(query)
             times.append(time.perf_counter() - t0)
         report[f"policy_query_us_{label}"] = 1e6 * statistics.median(times)
-    out(f"learner: {report['decisions_per_s']:.0f} decisions/s in training; parallel speed-up "
+    out(f"learner: {report['decisions_per_s']:.1f} decisions/s in training; parallel speed-up "
         f"x{report['parallel_speedup']:.2f} on 2 workers (same Q: {identical}); policy query "
         f"{report['policy_query_us_1k']:.1f} / {report['policy_query_us_10k']:.1f} / "
-        f"{report['policy_query_us_100k']:.1f} us at 1k / 10k / 100k states "
-        f"(tables from {len(real)} real training states and jittered copies, queried with "
-        f"{len(queries)} states of later episodes; the paper: 2.9 ms at 10k)")
+        f"{report['policy_query_us_100k']:.1f} us at 1k / 10k / 100k states (of the {len(q)} "
+        f"states {episodes} training episodes stored, the first {len(real)} and jittered "
+        f"copies make the tables, the {len(queries)} of later episodes are the queries; the "
+        "paper: 2.9 ms at 10k)")
     return report
 
 

@@ -1,7 +1,8 @@
 """The `grasp` command: simulate, train, eval, bench, demo and report.
 
-Every error in what the user gave (a file, a name, a value) ends with one line on stderr that
-names it, and exit status 2; no output file is left half-written.
+Every command checks all it was given (flags, the config, the object, output paths) before it
+starts; an error in it (a file, a name, a value) ends with one line on stderr that names it,
+and exit status 2, with nothing written. A run is never replaced unasked (`--force`).
 """
 
 import argparse
@@ -85,35 +86,44 @@ def _processes(workers):
     return (os.cpu_count() or 1) if workers == 0 else workers
 
 
-def _train(args):
-    from grasp.training import checkpoint_progress, load_run_config, run_files_in, train
+def _run_to_resume(args):
+    """The folder, config and progress of the run `--resume` names, or a usage error."""
+    from grasp.training import checkpoint_progress, load_run_config
 
-    if args.resume:
-        out = Path(args.resume)
-        if args.config:
-            raise UsageError(f"--resume {out} goes on with the run's own config "
-                             f"({out / 'config.yaml'}); --config cannot change it: train anew "
-                             "with --config FILE --out NEW_DIR")
-        if args.out and Path(args.out).resolve() != out.resolve():
-            raise UsageError(f"--resume {out} writes into {out}; --out cannot move it")
-        if args.force:
-            raise UsageError("--force starts a run over; it does not go with --resume")
-        if not (out / "config.yaml").is_file():
-            raise UsageError(f"--resume {out}: not a training run (no config.yaml there)")
-        check_output_dir(out, "--resume")
-        config = load_run_config(out)
-        done = checkpoint_progress(out)
-    else:
-        if not args.out:
-            raise UsageError("grasp train needs --out DIR (or --resume DIR)")
-        out = check_output_dir(args.out, "--out")
-        existing = run_files_in(out)
-        if existing and not args.force:
-            raise UsageError(f"--out {out} already holds a training run "
-                             f"({', '.join(f.name for f in existing)}): go on with it with "
-                             f"--resume {out}, or start it over with --force")
-        config = load_config(args.config)
-        done = None
+    out = Path(args.resume)
+    if args.config:
+        raise UsageError(f"--resume {out} goes on with the run's own config "
+                         f"({out / 'config.yaml'}); --config cannot change it: train anew "
+                         "with --config FILE --out NEW_DIR")
+    if args.out and Path(args.out).resolve() != out.resolve():
+        raise UsageError(f"--resume {out} writes into {out}; --out cannot move it")
+    if args.force:
+        raise UsageError("--force starts a run over; it does not go with --resume")
+    if not (out / "config.yaml").is_file():
+        raise UsageError(f"--resume {out}: not a training run (no config.yaml there)")
+    check_output_dir(out, "--resume")
+    return out, load_run_config(out), checkpoint_progress(out)
+
+
+def _new_run(args):
+    """The folder and config of a new run, refusing a folder that holds one unless --force."""
+    from grasp.training import run_files_in
+
+    if not args.out:
+        raise UsageError("grasp train needs --out DIR (or --resume DIR)")
+    out = check_output_dir(args.out, "--out")
+    existing = run_files_in(out)
+    if existing and not args.force:
+        raise UsageError(f"--out {out} already holds a training run "
+                         f"({', '.join(f.name for f in existing)}): go on with it with "
+                         f"--resume {out}, or start it over with --force")
+    return out, load_config(args.config), None
+
+
+def _train(args):
+    from grasp.training import train
+
+    out, config, done = _run_to_resume(args) if args.resume else _new_run(args)
     L = config.learner
     if args.episodes is not None:
         if done is not None and args.episodes < done.episodes:
