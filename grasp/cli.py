@@ -219,6 +219,16 @@ def _count(low):
     return parse
 
 
+def _finite(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
 def _seed(text):
     value = _count(0)(text)
     if value > SEED_MAX:
@@ -249,7 +259,7 @@ def make_parser():
     simulate.add_argument("--html", default=None, metavar="FILE",
                           help="write the recording to FILE (default: no recording)")
     simulate.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
-    simulate.add_argument("--object-yaw-deg", type=float, default=None, metavar="DEG",
+    simulate.add_argument("--object-yaw-deg", type=_finite, default=None, metavar="DEG",
                           help="turn the object about the vertical (default: the config's "
                                "scene.object_yaw_rad, 0)")
     simulate.set_defaults(run=_simulate)

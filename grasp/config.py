@@ -11,6 +11,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -258,8 +259,31 @@ def _check_positive(name, value):
         raise ConfigError(f"{name} must be a positive number, got {value!r}")
 
 
+def _first_nan(value, name):
+    """The dotted name of the first NaN in a config tree (dataclasses, lists, dicts), or None."""
+    if isinstance(value, float):
+        return name if math.isnan(value) else None
+    if hasattr(value, "__dataclass_fields__"):
+        items = ((f"{name}.{k}" if name else k, getattr(value, k))
+                 for k in value.__dataclass_fields__)
+    elif isinstance(value, dict):
+        items = ((f"{name}.{k}", v) for k, v in value.items())
+    elif isinstance(value, list):
+        items = ((f"{name}[{k}]", v) for k, v in enumerate(value))
+    else:
+        return None
+    for item_name, item in items:
+        found = _first_nan(item, item_name)
+        if found:
+            return found
+    return None
+
+
 def validate(config: GraspConfig) -> GraspConfig:
     """Checks ranges that the YAML schema cannot express; returns the config."""
+    nan = _first_nan(config, "")
+    if nan:
+        raise ConfigError(f"{nan} is not a number (NaN)")
     _check_positive("plant.time_step", config.plant.time_step)
     c = config.controller
     _check_positive("controller.control_period_s", c.control_period_s)
@@ -294,6 +318,9 @@ def validate(config: GraspConfig) -> GraspConfig:
         raise ConfigError(f"learner.validation_seed must differ from demo.seed (both "
                           f"{config.demo.seed}): the validation set is never the test's")
     s = config.scene
+    for name in ("object_xy_m", "palm_start_xyz_m", "object_yaw_rad", "wrist_start_rad"):
+        if not np.all(np.isfinite(getattr(s, name))):
+            raise ConfigError(f"scene.{name} must be finite, got {getattr(s, name)}")
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
     if len(s.palm_start_xyz_m) != 3:
@@ -408,6 +435,8 @@ def load_config(path=None) -> GraspConfig:
 
 
 def _load_yaml(path: Path, defaults: GraspConfig) -> GraspConfig:
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder; expected a YAML config file")
     if not path.is_file():
         raise ConfigError(f"{path}: no such config file")
     try:

@@ -50,10 +50,15 @@ def resolve_object(name_or_path: str) -> ObjectSource:
     """A shipped object's name, or a path to an SDF file; checks that it can be used."""
     if name_or_path in SHIPPED_OBJECTS:
         return ObjectSource(name=name_or_path, url=package_url(f"{name_or_path}.sdf"))
+    if not name_or_path.strip():
+        raise ObjectModelError(f"an empty object name; expected one of "
+                               f"{', '.join(SHIPPED_OBJECTS)} or a path to an SDF file")
     path = Path(name_or_path)
     if path.suffix.lower() != ".sdf" and not path.exists():
         raise ObjectModelError(f"unknown object {name_or_path!r}: expected one of "
                                f"{', '.join(SHIPPED_OBJECTS)} or a path to an SDF file")
+    if path.is_dir():
+        raise ObjectModelError(f"{path}: is a folder; expected an SDF file")
     if not path.is_file():
         raise ObjectModelError(f"{path}: no such SDF file")
     source = ObjectSource(name=path.stem, path=str(path.resolve()))

@@ -301,6 +301,9 @@ class QFunction:
     @classmethod
     def load(cls, path, *, expect_state_names=None, expect_action_names=None):
         path = Path(path)
+        if path.is_dir():
+            raise PolicyFileError(f"{path}: is a folder; expected a policy file (.npz from "
+                                  "grasp train)")
         if not path.is_file():
             raise PolicyFileError(f"{path}: no such policy file")
         if not zipfile.is_zipfile(path):

@@ -97,6 +97,25 @@ def test_eval_mistakes_are_one_line_before_any_trial(tmp_path, flags, words):
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.parametrize("args, words", [
+    (["simulate", "--object-yaw-deg", "nan"], ["argument --object-yaw-deg: must be a finite"]),
+    (["simulate", "--config", "nan.yaml"], ["scene.object_yaw_rad is not a number (NaN)"]),
+    (["simulate", "--config", "inf.yaml"], ["scene.object_yaw_rad must be finite, got inf"]),
+    (["simulate", "--config", "a_folder"], ["a_folder: is a folder; expected a YAML config"]),
+    (["simulate", "--object", "a_folder"], ["--object: a_folder: is a folder; expected an SDF"]),
+    (["eval", "--policy", "a_folder"], ["a_folder: is a folder; expected a policy file"]),
+    (["bench", "--objects", "box,,mug"], ["--objects: an empty object name"]),
+    (["report", "a_folder"], ["a_folder/summary.json: missing", "nor a grasp train run"]),
+])
+def test_values_of_the_wrong_kind_are_named(tmp_path, args, words):
+    (tmp_path / "a_folder").mkdir()
+    (tmp_path / "nan.yaml").write_text("scene: {object_yaw_rad: .nan}\n")
+    (tmp_path / "inf.yaml").write_text("scene: {object_yaw_rad: .inf}\n")
+    before = snapshot(tmp_path)
+    one_error_line(grasp(*args, cwd=tmp_path), *words)
+    assert snapshot(tmp_path) == before
+
+
 def test_simulate_and_demo_refuse_outputs_that_cannot_be_written(tmp_path):
     (tmp_path / "a_folder").mkdir()
     (tmp_path / "a_file").write_text("kept\n")
