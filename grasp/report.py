@@ -290,7 +290,7 @@ def _write_training_report(run: Path) -> Path:
                 ("ended in a grasp", f"{grasped} ({grasped / len(episodes):.0%})"),
                 ("how they ended", ", ".join(f"{k} {v}" for k, v in sorted(ends.items()))),
                 ("states stored", f"{episodes[-1]['states_stored']}"),
-                ("episodes' own wall time (s)", f"{sum(e['wall_s'] for e in episodes):.0f}"),
+                ("episodes' own wall time (s)", f"{sum(e['wall_s'] for e in episodes):.1f}"),
                 ("decisions per second, per process", f"{decisions_per_s(episodes):.1f}")]
         if validation:
             last = validation[-1]
