@@ -327,8 +327,8 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, postur
 def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition="static",
               judge_settings=JudgeSettings(), recorder=None):
     """One trial: place the object and the hand, run the policy's episode, judge the grasp.
-    A simulation that fails (a solver error, a non-finite state) is a failed trial whose
-    record says why; it never stops the evaluation."""
+    A trial that fails (a solver error, a non-finite state, a policy that raises) is a failed
+    trial whose record says why (`error`); it never stops the evaluation."""
     record = {"condition": condition, "palm_offset_m": list(draw.palm_offset_m),
               "yaw_rad": draw.yaw_rad, "mass_scale": draw.mass_scale,
               "friction": draw.friction}
@@ -370,8 +370,11 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
                     time_to_grasp = t_end
                 deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)
             if k < steps:
+                state = state_port.Eval(live)
+                if not np.all(np.isfinite(state)):
+                    raise FloatingPointError(f"non-finite state at t = {live.get_time():.3f} s")
                 grasped = k > 0 and terms_port.Eval(live)[RQ] > 0
-                action = policy.act(k * dt, state_port.Eval(live), grasped)
+                action = policy.act(k * dt, state, grasped)
                 action_port.FixValue(live, [float(action)])
         record.update(epsilon_at_end=float(epsilon_port.Eval(live)[0]),
                       segments_in_contact=int(grasp.diagram.GetOutputPort(
@@ -380,8 +383,10 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
         record.update(lift_success=verdict.lift_success, shake_success=verdict.shake_success,
                       worst_shift_m=verdict.worst_shift_m, worst_turn_rad=verdict.worst_turn_rad,
                       error=None)
-    except RuntimeError as e:
-        record.update(lift_success=False, shake_success=False, error=str(e).splitlines()[0])
+    except Exception as e:  # noqa: BLE001: whatever a trial raises fails that trial alone
+        text = str(e).strip()
+        record.update(lift_success=False, shake_success=False,
+                      error=f"{type(e).__name__}: {text.splitlines()[0] if text else ''}")
         record.setdefault("epsilon_at_end", 0.0)
         record.setdefault("segments_in_contact", 0)
     finally:

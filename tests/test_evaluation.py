@@ -192,3 +192,38 @@ def test_eval_runs_the_rules_alone_and_names_the_choices_on_a_bad_policy(tmp_pat
     err = capsys.readouterr().err
     assert "rulez" in err and "scripted, random, rules" in err
     assert not (tmp_path / "x.json").exists()
+
+
+class _FailsOnTrial:
+    """The scripted policy, except that on one trial's seed its look-up raises, as a frozen
+    policy's may on a state it cannot read."""
+
+    name = "flaky"
+
+    def __init__(self, failing_seed):
+        from grasp.evaluation import ScriptedPolicy
+
+        self.failing_seed, self.inner, self.seed = failing_seed, ScriptedPolicy(), None
+
+    def reset(self, seed):
+        self.seed = seed
+
+    def act(self, time_s, state, grasped=False):
+        if self.seed == self.failing_seed and time_s > 0.5:
+            raise ValueError("state of 29 values has a NaN")
+        return self.inner.act(time_s, state, grasped)
+
+
+def test_a_trial_that_raises_fails_alone_and_the_evaluation_goes_on():
+    from grasp.evaluation import evaluate, trial_seed
+    from grasp.objects import resolve_object
+
+    config = load_config()
+    config.evaluation.episode_time_s = 2.5
+    policy = _FailsOnTrial(trial_seed(3, 1))
+    result = evaluate(config, resolve_object("box"), policy, 3, 3, workers=1, out=lambda _: None)
+    errors = [r["error"] for r in result["per_trial"]]
+    assert errors[0] is None and errors[2] is None
+    assert errors[1] == "ValueError: state of 29 values has a NaN"
+    assert result["failed_simulations"] == 1 and result["trials"] == 3
+    assert result["per_trial"][0]["lift_success"] and not result["per_trial"][1]["lift_success"]
