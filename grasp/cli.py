@@ -14,7 +14,7 @@ from pathlib import Path
 from grasp.atomic import OutputPathError, check_output_dir, check_output_file
 from grasp.config import SEED_MAX, ConfigError, load_config, validate
 from grasp.evaluation import CONDITIONS
-from grasp.objects import ObjectModelError, resolve_object
+from grasp.objects import ObjectModelError, contact_defaults_note, resolve_object
 from grasp.qfunction import PolicyFileError
 from grasp.report import ReportError
 from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
@@ -74,11 +74,15 @@ def _bench(args):
 
 
 def _object_of(config, flag=None):
-    """The scene's object, checked; a mistake names where the name came from."""
+    """The scene's object, checked; a mistake names where the name came from. A user's model
+    that names no contact properties is told, once, what it is given."""
     try:
-        return resolve_object(config.scene.object)
+        source = resolve_object(config.scene.object)
     except ObjectModelError as e:
         raise ObjectModelError(f"{flag or 'scene.object'}: {e}") from None
+    if contact_defaults_note(source):
+        print(contact_defaults_note(source))
+    return source
 
 
 def _processes(workers):

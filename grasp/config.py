@@ -86,7 +86,11 @@ class SceneConfig:
     object: str = "box"  # a shipped object's name, or a path to an SDF file with one free body
     object_xy_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
     object_yaw_rad: float = 0.0
-    palm_start_xyz_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.2])
+    # Where the palm starts: this far from the centre of the object's top (its collision
+    # geometry's bounding box, as it lies at the start), or, when given, at this position in
+    # the world.
+    palm_start_from_top_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.10])
+    palm_start_xyz_m: list[float] = field(default_factory=list)
     wrist_start_rad: float = 0.0
     start_posture: str = "open"
     # The arm that carries the hand is not modelled; it holds the hand's own weight.
@@ -110,9 +114,10 @@ class RewardConfig:
 
 @dataclass
 class InitiationState:
-    """A start of training: the palm relative to the object, the wrist and a finger posture."""
+    """A start of training: the palm from the centre of the object's top, the wrist and a
+    finger posture."""
 
-    palm_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.12])
+    palm_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.02])
     wrist_rad: float = 0.0
     posture: str = "open"
     object_yaw_rad: float = 0.0  # the object turned about the vertical through its origin
@@ -129,10 +134,10 @@ class StrategyRule:
 
 
 def _default_initiation_set():
-    # Six starts around the box: above it, and offset across and in height.
-    return [InitiationState([0.0, 0.0, 0.14]), InitiationState([0.03, 0.0, 0.13]),
-            InitiationState([-0.03, 0.0, 0.13]), InitiationState([0.0, 0.03, 0.12]),
-            InitiationState([0.0, -0.03, 0.12]), InitiationState([0.02, -0.02, 0.16])]
+    # Six starts above the object's top: over its centre, and offset across and in height.
+    return [InitiationState([0.0, 0.0, 0.04]), InitiationState([0.03, 0.0, 0.03]),
+            InitiationState([-0.03, 0.0, 0.03]), InitiationState([0.0, 0.03, 0.02]),
+            InitiationState([0.0, -0.03, 0.02]), InitiationState([0.02, -0.02, 0.06])]
 
 
 @dataclass
@@ -208,7 +213,9 @@ class LearnerConfig:
 class EvaluationConfig:
     """What each evaluation trial draws (the ranges are printed with every result)."""
 
-    palm_start_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.14])
+    # The palm's start, from the centre of the object's top as it lies at the start (its
+    # collision geometry's bounding box); then drawn around it, ± across and in height.
+    palm_start_from_top_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.04])
     palm_across_m: float = 0.03  # ± on x and y
     palm_height_m: float = 0.02  # ± on z
     mass_scale: list[float] = field(default_factory=lambda: [0.7, 1.5])
@@ -318,14 +325,18 @@ def validate(config: GraspConfig) -> GraspConfig:
         raise ConfigError(f"learner.validation_seed must differ from demo.seed (both "
                           f"{config.demo.seed}): the validation set is never the test's")
     s = config.scene
-    for name in ("object_xy_m", "palm_start_xyz_m", "object_yaw_rad", "wrist_start_rad"):
+    for name in ("object_xy_m", "palm_start_xyz_m", "palm_start_from_top_m", "object_yaw_rad",
+                 "wrist_start_rad"):
         if not np.all(np.isfinite(getattr(s, name))):
             raise ConfigError(f"scene.{name} must be finite, got {getattr(s, name)}")
     if len(s.object_xy_m) != 2:
         raise ConfigError(f"scene.object_xy_m must have 2 values, got {len(s.object_xy_m)}")
-    if len(s.palm_start_xyz_m) != 3:
-        raise ConfigError(
-            f"scene.palm_start_xyz_m must have 3 values, got {len(s.palm_start_xyz_m)}")
+    if len(s.palm_start_xyz_m) not in (0, 3):
+        raise ConfigError("scene.palm_start_xyz_m must have 3 values (or none: from the "
+                          f"object's top), got {len(s.palm_start_xyz_m)}")
+    if len(s.palm_start_from_top_m) != 3:
+        raise ConfigError("scene.palm_start_from_top_m must have 3 values, got "
+                          f"{len(s.palm_start_from_top_m)}")
     for posture_name, posture in c.postures.items():
         for joint, angle in posture.items():
             if joint not in hand.DIGIT_JOINTS:
@@ -390,9 +401,9 @@ def _validate_learner(config: GraspConfig):
 
 
 def _validate_evaluation(e: EvaluationConfig):
-    if len(e.palm_start_offset_m) != 3:
-        raise ConfigError("evaluation.palm_start_offset_m must have 3 values, got "
-                          f"{len(e.palm_start_offset_m)}")
+    if len(e.palm_start_from_top_m) != 3:
+        raise ConfigError("evaluation.palm_start_from_top_m must have 3 values, got "
+                          f"{len(e.palm_start_from_top_m)}")
     for name in ("palm_across_m", "palm_height_m"):
         if not getattr(e, name) >= 0:
             raise ConfigError(f"evaluation.{name} must be >= 0, got {getattr(e, name)}")

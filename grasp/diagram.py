@@ -26,8 +26,10 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 from grasp import actions, hand
 from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
-from grasp.objects import (ObjectSource, add_package, collision_box_corners, max_surface_distance,
-                           package_url, place_object, resolve_object, the_free_body)
+from grasp.objects import (ObjectSource, add_package, collision_box_corners,
+                           max_surface_distance, package_url, place_object,
+                           prepare_user_object, resolve_object, the_free_body,
+                           top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import TERM_NAMES, RewardSystem, make_effort_integrator
 from grasp.state import GraspStateObserver
@@ -54,6 +56,12 @@ class GraspDiagram:
 
     def plant_context(self, context: Context) -> Context:
         return self.plant.GetMyContextFromRoot(context)
+
+    def object_top_centre(self, context: Context) -> np.ndarray:
+        """Where palm starts are measured from: the centre of the top of the object's
+        collision bounding box, in the world, as the object lies in `context`."""
+        X_WB = self.plant.EvalBodyPoseInWorld(self.plant_context(context), self.object_body)
+        return top_centre_W(X_WB, self.object_corners_B)
 
     def set_hand_start(self, context: Context, palm_xyz_m, wrist_rad, posture):
         """Puts the hand, at rest, at a palm position, wrist angle and finger posture, and
@@ -114,13 +122,13 @@ def _posture_positions(config: GraspConfig, name: str) -> dict:
     return posture
 
 
-def start_positions(config: GraspConfig, palm_xyz_m=None, wrist_rad=None,
+def start_positions(config: GraspConfig, palm_xyz_m, wrist_rad=None,
                     posture=None) -> np.ndarray:
-    """The hand's 24 joint positions at a start: palm pose and finger posture (by default the
-    config's scene start)."""
+    """The hand's 24 joint positions at a start: the palm's position, and its wrist and
+    finger posture (by default the config's scene start)."""
     s = config.scene
     q = np.zeros(len(hand.HAND_JOINTS))
-    q[:3] = s.palm_start_xyz_m if palm_xyz_m is None else palm_xyz_m
+    q[:3] = palm_xyz_m
     q[3] = s.wrist_start_rad if wrist_rad is None else wrist_rad
     for joint, angle in _posture_positions(config, posture or s.start_posture).items():
         q[hand.HAND_JOINTS.index(joint)] = angle
@@ -152,22 +160,32 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     (table_instance,) = parser.AddModels(url=package_url("table.sdf"))
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table_instance))
     object_instances = object_source.add_to(parser)
+    if object_source.path:  # a user's model (the shipped ones carry their own contact and feet)
+        prepare_user_object(plant, scene_graph, object_instances)
     if not config.scene.hand_gravity:
         plant.set_gravity_enabled(hand_instance, False)
     joints = [plant.GetJointByName(name, hand_instance) for name in hand.HAND_JOINTS]
     actuators = [plant.GetJointActuatorByName(name, hand_instance)
                  for name in hand.HAND_JOINTS]
-    q_start = start_positions(config)
-    for joint, q in zip(joints, q_start):
-        joint.set_default_positions([q])
     plant.Finalize()
     object_body = the_free_body(plant, object_instances, object_source)
-    place_object(plant, object_body, plant.GetDefaultFloatingBaseBodyPose(object_body),
-                 config.scene.object_xy_m, config.scene.object_yaw_rad)
+    X_MB = plant.GetDefaultFloatingBaseBodyPose(object_body)
+    corners_B = collision_box_corners(plant, scene_graph, object_body)
+    # A user's model frame may sit anywhere: its lowest collision point goes on the table.
+    lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
+    place_object(plant, object_body, X_MB, config.scene.object_xy_m,
+                 config.scene.object_yaw_rad, lift)
+    s = config.scene
+    palm_start = s.palm_start_xyz_m or (
+        top_centre_W(plant.GetDefaultFloatingBaseBodyPose(object_body), corners_B)
+        + s.palm_start_from_top_m)
+    q_start = start_positions(config, palm_start)
+    for joint, q in zip(joints, q_start):
+        joint.set_default_positions([q])
     _set_gains(plant, config, joints, actuators)
     return Scene(plant=plant, scene_graph=scene_graph, hand_instance=hand_instance,
                  object_body=object_body, object_source=object_source,
-                 object_corners_B=collision_box_corners(plant, scene_graph, object_body),
+                 object_corners_B=corners_B,
                  joints=joints, actuators=actuators, q_start=q_start)
 
 

@@ -19,6 +19,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
 from grasp import actions
 from grasp.contacts import combined_friction
+from grasp.objects import top_centre_W
 from grasp.reward import RQ
 from grasp.significance import wilson_interval
 from grasp.simulate import GraspProbe
@@ -224,7 +225,7 @@ class TrialDraw:
 def draw_trial(generator, ranges) -> TrialDraw:
     """One trial's draws, always all of them and in this order (a condition ignores some), so
     that trial k of a seed is the same trial in every condition."""
-    base = np.array(ranges.palm_start_offset_m, dtype=float)
+    base = np.array(ranges.palm_start_from_top_m, dtype=float)
     across, height = ranges.palm_across_m, ranges.palm_height_m
     offset = base + [_uniform(generator, -across, across), _uniform(generator, -across, across),
                      _uniform(generator, -height, height)]
@@ -290,13 +291,13 @@ class TableDrive:
 def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, posture="open"):
     """The diagram context a trial (or a training episode) starts from: the object turned,
     weighted and given its friction (and, moving, set off and sliding), the hand at rest at
-    the drawn palm start, its wrist and fingers as given."""
+    the drawn palm start (from the centre of the object's top), its wrist and fingers as
+    given."""
     from pydrake.math import RigidTransform
     from pydrake.multibody.math import SpatialVelocity
     from pydrake.multibody.tree import SpatialInertia
 
     check_condition(condition)
-    config = grasp.config
     context = grasp.diagram.CreateDefaultContext()
     plant, body = grasp.plant, grasp.object_body
     plant_context = plant.GetMyMutableContextFromRoot(context)
@@ -304,6 +305,8 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, postur
     # Turned about the vertical through its own origin, wherever the scene puts it.
     X_WB = RigidTransform(RotationMatrix.MakeZRotation(draw.yaw_rad) @ X_WB.rotation(),
                           X_WB.translation())
+    # The palm starts from the object's top as it lies at its place (turned, not yet set off).
+    palm_start = top_centre_W(X_WB, grasp.object_corners_B) + draw.palm_offset_m
     if condition == "moving":
         away = ranges.moving_start_distance_m * np.array(
             [math.cos(draw.direction_rad), math.sin(draw.direction_rad), 0.0])
@@ -318,9 +321,7 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, postur
         M.get_mass() * draw.mass_scale, M.get_com(), M.get_unit_inertia()))
     if draw.friction is not None:
         grasp.set_hand_object_friction(context, draw.friction)
-    x, y = config.scene.object_xy_m
-    grasp.set_hand_start(context, np.array([x, y, 0.0]) + draw.palm_offset_m, wrist_rad,
-                         posture)
+    grasp.set_hand_start(context, palm_start, wrist_rad, posture)
     return context
 
 
@@ -487,7 +488,7 @@ def summarize(records, object_name, policy_name, condition, seed, ranges):
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
-    ranges_out = {"palm_start_offset_m": list(ranges.palm_start_offset_m),
+    ranges_out = {"palm_start_from_top_m": list(ranges.palm_start_from_top_m),
                   "palm_across_m": ranges.palm_across_m, "palm_height_m": ranges.palm_height_m,
                   "yaw_rad": [-math.pi, math.pi], "mass_scale": list(ranges.mass_scale),
                   "friction": list(ranges.friction), "episode_time_s": ranges.episode_time_s}

@@ -1,17 +1,28 @@
 """Target objects: shipped ones by name, or any SDF file with exactly one free body.
 
-Convention (shipped models follow it; a user's model should): the model frame sits at the
-object's lowest point with z up, so an object placed at z = 0 rests on the table.
+Shipped models put their model frame at the object's lowest point with z up, stand flat bases
+on small feet and carry `drake:` contact properties. A user's model need do none of that: it
+is checked before any simulation (a positive mass, a physically valid inertia, finite poses,
+collision geometry of non-zero size that the hand can span), placed with its lowest collision
+point on the table, given the project's object contact properties where its SDF names none,
+and given feet under a flat base (a box or an upright cylinder at its lowest level), so that
+it lies still under point contact.
 """
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Box, Capsule, Cylinder, SceneGraph, Sphere
+from pydrake.geometry import (Box, Capsule, Cylinder, Ellipsoid, ProximityProperties,
+                              RoleAssign, SceneGraph, Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, CoulombFriction,
+                                     MultibodyPlant)
+from pydrake.systems.framework import DiagramBuilder
+
+from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 PACKAGE_NAME = "grasp_models"
@@ -38,6 +49,8 @@ class ObjectSource:
     name: str  # a short name for reports
     url: str = ""
     path: str = ""
+    # The collision geometries of a user's model that take the project's contact defaults.
+    contact_defaults: tuple = ()
 
     def add_to(self, parser: Parser):
         add_package(parser)
@@ -62,8 +75,19 @@ def resolve_object(name_or_path: str) -> ObjectSource:
     if not path.is_file():
         raise ObjectModelError(f"{path}: no such SDF file")
     source = ObjectSource(name=path.stem, path=str(path.resolve()))
-    check_object(source)
-    return source
+    return check_object(source)
+
+
+def contact_defaults_note(source: ObjectSource) -> str:
+    """What to tell a user whose model names no contact properties (empty if it names them)."""
+    if not source.contact_defaults:
+        return ""
+    c = OBJECT_CONTACT
+    return (f"note: {source.path}: {len(source.contact_defaults)} collision geometr"
+            f"{'y has' if len(source.contact_defaults) == 1 else 'ies have'} no drake: contact "
+            f"properties; using the project's object defaults (point contact stiffness "
+            f"{c['stiffness_N_per_m']:g} N/m, Hunt-Crossley dissipation "
+            f"{c['dissipation_s_per_m']:g} s/m, friction {c['mu']:g} where none is given)")
 
 
 def _parse_error_line(error: Exception) -> str:
@@ -71,16 +95,230 @@ def _parse_error_line(error: Exception) -> str:
     return lines[0] if lines else type(error).__name__
 
 
-def check_object(source: ObjectSource) -> None:
-    """Parses the model alone and checks that it has exactly one free body."""
-    plant = MultibodyPlant(0.001)
+# The widest an object may be, across its narrowest horizontal extent, for the hand to reach
+# around it: the outer edges of the open hand's thumb and index tips, measured on
+# models/hand.sdf (tests/test_models.py measures it again).
+HAND_SPAN_M = 0.27
+SMALLEST_OBJECT_M = 0.005  # every extent below this: nothing for the fingers to close on
+
+
+def check_object(source: ObjectSource) -> ObjectSource:
+    """Parses the model alone and checks what a simulation needs of it: one free body, a
+    positive mass, a physically valid inertia, collision geometry of non-zero size with
+    finite poses, and a size the hand can span. Returns the source, with the geometries that
+    will take the project's contact defaults."""
+    plant, scene_graph = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.001)
     parser = Parser(plant)
+    where = source.path or source.url
+    if source.path:
+        # Drake's parser replaces a negative mass, an impossible inertia or a zero size with a
+        # default and only warns: what the user wrote is checked first.
+        _check_declared(Path(source.path))
     try:
         instances = source.add_to(parser)
     except Exception as e:  # the parser raises RuntimeError or SyntaxError-like messages
-        raise ObjectModelError(f"{source.path or source.url}: cannot parse: "
-                               f"{_parse_error_line(e)}") from None
-    the_free_body(plant, instances, source)
+        raise ObjectModelError(f"{where}: cannot parse: {_parse_error_line(e)}") from None
+    body = the_free_body(plant, instances, source)
+    link = f"{where}: link {body.name()!r}"
+    mass = body.default_mass()
+    if not (math.isfinite(mass) and mass > 0):
+        raise ObjectModelError(f"{link}: <inertial><mass> must be a positive number of kg, "
+                               f"got {mass:g}")
+    M = body.default_spatial_inertia()
+    if not M.IsPhysicallyValid():
+        moments = np.diag(M.CalcRotationalInertia().CopyToFullMatrix3())
+        raise ObjectModelError(f"{link}: <inertial><inertia> is not physically valid: the "
+                               "moments must be positive, each at most the sum of the other "
+                               f"two, got ixx, iyy, izz = {', '.join(f'{m:g}' for m in moments)}")
+    inspector = scene_graph.model_inspector()
+    geometries = plant.GetCollisionGeometriesForBody(body)
+    if not geometries:
+        raise ObjectModelError(f"{link}: no <collision> geometry: the hand has nothing to touch")
+    for geometry in geometries:
+        name = inspector.GetName(geometry).split("::")[-1]
+        if not np.all(np.isfinite(inspector.GetPoseInFrame(geometry).GetAsMatrix4())):
+            raise ObjectModelError(f"{link}: <collision name={name!r}> has a pose that is not "
+                                   "finite")
+        sizes = _shape_sizes(inspector.GetShape(geometry))
+        if sizes is not None and not all(math.isfinite(s) and s > 0 for s in sizes):
+            raise ObjectModelError(f"{link}: <collision name={name!r}>: every size of its "
+                                   f"{type(inspector.GetShape(geometry)).__name__.lower()} "
+                                   f"must be positive, got {', '.join(f'{s:g}' for s in sizes)}")
+    corners = collision_box_corners(plant, scene_graph, body)
+    extent = corners.max(axis=0) - corners.min(axis=0)
+    if min(extent[:2]) > HAND_SPAN_M:
+        raise ObjectModelError(f"{link}: {100 * extent[0]:.1f} x {100 * extent[1]:.1f} cm "
+                               f"across: the hand spans at most {100 * HAND_SPAN_M:.0f} cm")
+    if max(extent) < SMALLEST_OBJECT_M:
+        raise ObjectModelError(f"{link}: at most {1000 * max(extent):.1f} mm in every "
+                               f"direction: the fingers need at least "
+                               f"{1000 * SMALLEST_OBJECT_M:.0f} mm to close on")
+    if not source.path:
+        return source
+    missing = [inspector.GetName(g) for g in geometries
+               if not _has_contact_properties(inspector.GetProximityProperties(g))]
+    return replace(source, contact_defaults=tuple(missing))
+
+
+def _check_declared(path: Path):
+    """Checks the masses, inertias, collision sizes and poses an SDF file declares."""
+    import re
+    import xml.etree.ElementTree as ElementTree
+
+    from pydrake.multibody.tree import RotationalInertia
+
+    text = re.sub(r"<(/?)drake:", r"<\1drake_", path.read_text(encoding="utf-8"))
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as e:
+        raise ObjectModelError(f"{path}: cannot parse: {e}") from None
+
+    def numbers(element, tag):
+        found = element.find(tag)
+        if found is None or found.text is None:
+            return None
+        try:
+            return [float(v) for v in found.text.split()]
+        except ValueError:
+            raise ObjectModelError(f"{path}: <{tag}> of {element.tag} {element.get('name')!r} "
+                                   f"is not numbers: {found.text.strip()!r}") from None
+
+    for link in root.iter("link"):
+        where = f"{path}: link {link.get('name')!r}"
+        inertial = link.find("inertial")
+        if inertial is not None:
+            mass = numbers(inertial, "mass")
+            if mass is not None and not (math.isfinite(mass[0]) and mass[0] > 0):
+                raise ObjectModelError(f"{where}: <inertial><mass> must be a positive number "
+                                       f"of kg, got {mass[0]:g}")
+            moments = [numbers(inertial, f"inertia/{k}") for k in
+                       ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")]
+            if all(m is not None for m in moments):
+                moments = [m[0] for m in moments]
+                if not RotationalInertia(*moments).CouldBePhysicallyValid():
+                    raise ObjectModelError(
+                        f"{where}: <inertial><inertia> is not physically valid: the principal "
+                        "moments must be positive, each at most the sum of the other two, got "
+                        f"ixx, iyy, izz = {', '.join(f'{m:g}' for m in moments[:3])}")
+        for element in (link, *link.iter("collision")):
+            pose = numbers(element, "pose")
+            if pose is not None and not all(math.isfinite(v) for v in pose):
+                raise ObjectModelError(f"{where}: the <pose> of {element.tag} "
+                                       f"{element.get('name')!r} is not finite: {pose}")
+        for collision in link.iter("collision"):
+            geometry = collision.find("geometry")
+            for shape in (geometry if geometry is not None else []):
+                sizes = [v for tag in ("radius", "length", "size", "radii")
+                         for v in (numbers(shape, tag) or [])]
+                if shape.tag != "mesh" and not all(math.isfinite(v) and v > 0 for v in sizes):
+                    raise ObjectModelError(
+                        f"{where}: <collision name={collision.get('name')!r}>: every size of "
+                        f"its {shape.tag} must be positive, got "
+                        f"{', '.join(f'{v:g}' for v in sizes)}")
+
+
+def _shape_sizes(shape):
+    """The sizes that make a primitive (None for meshes and other shapes)."""
+    if isinstance(shape, Sphere):
+        return (shape.radius(),)
+    if isinstance(shape, Box):
+        return (shape.width(), shape.depth(), shape.height())
+    if isinstance(shape, Cylinder):
+        return (shape.radius(), shape.length())
+    if isinstance(shape, Capsule):
+        return (shape.radius(),)  # a capsule of length 0 is a sphere
+    if isinstance(shape, Ellipsoid):
+        return (shape.a(), shape.b(), shape.c())
+    return None
+
+
+def _has_contact_properties(properties) -> bool:
+    return properties is not None and (
+        properties.HasProperty("material", "point_contact_stiffness")
+        or properties.HasProperty("material", "hunt_crossley_dissipation"))
+
+
+# What Drake's parser gives a collision whose SDF names no friction.
+DRAKE_DEFAULT_FRICTION = 1.0
+
+
+def prepare_user_object(plant: MultibodyPlant, scene_graph: SceneGraph, instances):
+    """Before the plant is finalized: the project's contact defaults on every collision
+    geometry of a user's model that names none, and feet under its flat bases."""
+    inspector = scene_graph.model_inspector()
+    c = OBJECT_CONTACT
+    for body in _free_bodies(plant, instances):
+        geometries = plant.GetCollisionGeometriesForBody(body)
+        for geometry in geometries:
+            given = inspector.GetProximityProperties(geometry)
+            if _has_contact_properties(given):
+                continue
+            properties = ProximityProperties(given) if given is not None \
+                else ProximityProperties()
+            friction = properties.GetPropertyOrDefault("material", "coulomb_friction", None)
+            if friction is None or (friction.static_friction() == DRAKE_DEFAULT_FRICTION
+                                    and friction.dynamic_friction() == DRAKE_DEFAULT_FRICTION):
+                properties.UpdateProperty("material", "coulomb_friction",
+                                          CoulombFriction(c["mu"], c["mu"]))
+            properties.UpdateProperty("material", "point_contact_stiffness",
+                                      c["stiffness_N_per_m"])
+            properties.UpdateProperty("material", "hunt_crossley_dissipation",
+                                      c["dissipation_s_per_m"])
+            scene_graph.AssignRole(plant.get_source_id(), geometry, properties,
+                                   RoleAssign.kReplace)
+        _add_feet(plant, scene_graph, body, geometries)
+
+
+def _free_bodies(plant, instances):
+    """The bodies of `instances` that no joint holds (before Finalize, when the plant cannot
+    yet say which are floating)."""
+    held = {plant.get_joint(j).child_body().index()
+            for instance in instances for j in plant.GetJointIndices(instance)}
+    return [plant.get_body(b) for instance in instances for b in plant.GetBodyIndices(instance)
+            if b not in held and plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+
+
+def _add_feet(plant, scene_graph, body, geometries):
+    """Point contact reports one point per geometry pair, the deepest, so a flat base rocks on
+    the table from edge to edge. Under every box, and every upright cylinder, whose bottom face
+    is the body's lowest level, this adds small collision-only spheres at the face's rim (as
+    the shipped box and mug stand on), reaching `FOOT_DROP_M` below it."""
+    inspector = scene_graph.model_inspector()
+    lowest = min(_lowest_z(inspector, g) for g in geometries)
+    feet = []
+    for geometry in geometries:
+        shape, X_BG = inspector.GetShape(geometry), inspector.GetPoseInFrame(geometry)
+        z_axis = X_BG.rotation().matrix()[:, 2]
+        if abs(z_axis[2]) < 1 - 1e-9 or _lowest_z(inspector, geometry) > lowest + 1e-4:
+            continue  # tilted, or above the lowest level: not a base the body stands on
+        inset = FOOT_RADIUS_M
+        if isinstance(shape, Box):
+            hx, hy = shape.width() / 2 - inset, shape.depth() / 2 - inset
+            rim = [(sx * hx, sy * hy) for sx in (-1, 1) for sy in (-1, 1)]
+        elif isinstance(shape, Cylinder):
+            r = shape.radius() - inset
+            rim = [(r * math.cos(2 * math.pi * (k + 0.5) / 8),
+                    r * math.sin(2 * math.pi * (k + 0.5) / 8)) for k in range(8)]
+        else:
+            continue
+        R_BG = X_BG.rotation().matrix()
+        for x, y in rim:
+            p_B = X_BG.translation() + R_BG @ [x, y, 0.0]
+            feet.append([p_B[0], p_B[1], lowest - FOOT_DROP_M + FOOT_RADIUS_M])
+    c = OBJECT_CONTACT
+    for k, p_B in enumerate(feet):
+        properties = ProximityProperties()
+        properties.AddProperty("material", "coulomb_friction", CoulombFriction(c["mu"], c["mu"]))
+        properties.AddProperty("material", "point_contact_stiffness", c["stiffness_N_per_m"])
+        properties.AddProperty("material", "hunt_crossley_dissipation", c["dissipation_s_per_m"])
+        plant.RegisterCollisionGeometry(body, RigidTransform(p_B), Sphere(FOOT_RADIUS_M),
+                                        f"grasp_foot_{k}", properties)
+
+
+def _lowest_z(inspector, geometry) -> float:
+    """The lowest point of a geometry's bounding box, in its body's frame."""
+    corners = _obb_corners_G(inspector.GetObbInGeometryFrame(geometry))
+    return float(inspector.GetPoseInFrame(geometry).multiply(corners.T)[2].min())
 
 
 def the_free_body(plant: MultibodyPlant, instances, source: ObjectSource):
@@ -125,9 +363,17 @@ def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     return np.where(_SIGNS > 0, hi, lo)
 
 
-def place_object(plant: MultibodyPlant, body, X_MB: RigidTransform, xy, yaw) -> None:
-    """Sets the free body's default pose so that the model frame is at (x, y, 0) with yaw."""
-    X_WM = RigidTransform(RotationMatrix.MakeZRotation(yaw), [xy[0], xy[1], 0.0])
+def top_centre_W(X_WB: RigidTransform, corners_B) -> np.ndarray:
+    """The centre of the top of a body's collision bounding box (`corners_B`) posed at X_WB:
+    its horizontal centre, at its highest point."""
+    corners_W = X_WB.multiply(np.asarray(corners_B).T).T
+    return np.array([*corners_W[:, :2].mean(axis=0), corners_W[:, 2].max()])
+
+
+def place_object(plant: MultibodyPlant, body, X_MB: RigidTransform, xy, yaw,
+                 lift_m=0.0) -> None:
+    """Sets the free body's default pose so that the model frame is at (x, y, lift) with yaw."""
+    X_WM = RigidTransform(RotationMatrix.MakeZRotation(yaw), [xy[0], xy[1], lift_m])
     plant.SetDefaultFloatingBaseBodyPose(body, X_WM @ X_MB)
 
 

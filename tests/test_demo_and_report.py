@@ -22,7 +22,7 @@ learner:
   validation_trials: 1
   checkpoint_every: 2
   initiation_set:
-    - {palm_offset_m: [0.0, 0.0, 0.14]}
+    - {palm_offset_m: [0.0, 0.0, 0.04]}
 evaluation:
   episode_time_s: 2.5
 demo:

@@ -96,7 +96,7 @@ def test_a_trial_sets_the_drawn_friction_and_mass():
     config = load_config()
     grasp = make_grasp_diagram(config)
     for mu in (0.5, 0.77, 1.0):
-        draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.14), yaw_rad=0.3, mass_scale=1.4,
+        draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.04), yaw_rad=0.3, mass_scale=1.4,
                          friction=mu)
         context = trial_start(grasp, draw, "static", config.evaluation)
         assert grasp.hand_object_friction(context) == pytest.approx(mu, abs=1e-12)
@@ -123,7 +123,7 @@ def test_the_moving_condition_carries_the_object_toward_the_hand():
     config = load_config()
     grasp = make_grasp_diagram(config)
     simulator = Simulator(grasp.diagram)
-    draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.2), yaw_rad=0.0, mass_scale=1.0, friction=0.9,
+    draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.10), yaw_rad=0.0, mass_scale=1.0, friction=0.9,
                      direction_rad=np.pi / 2, speed_m_per_s=0.2)  # starts at +y, moves to -y
     context = simulator.get_mutable_context()
     context.SetTimeStateAndParametersFrom(trial_start(grasp, draw, "moving",

@@ -25,8 +25,8 @@ learner:
   workers: {workers}
   validation_trials: 0
   initiation_set:
-    - {{palm_offset_m: [0.0, 0.0, 0.14]}}
-    - {{palm_offset_m: [0.02, 0.0, 0.13]}}
+    - {{palm_offset_m: [0.0, 0.0, 0.04]}}
+    - {{palm_offset_m: [0.02, 0.0, 0.03]}}
 """
 
 
@@ -36,7 +36,7 @@ def small_config(episodes=4, workers=1):
     L.strategies, L.value_iteration_depth, L.episodes = [], 0, episodes
     L.validation_trials = 0
     L.episodes_per_round, L.checkpoint_every, L.episode_time_s = 2, 2, 1.0
-    L.initiation_set = [InitiationState([0.0, 0.0, 0.14]), InitiationState([0.02, 0.0, 0.13])]
+    L.initiation_set = [InitiationState([0.0, 0.0, 0.04]), InitiationState([0.02, 0.0, 0.03])]
     return config
 
 

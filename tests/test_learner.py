@@ -38,7 +38,9 @@ def test_frozen_learner_picks_the_greedy_action_and_changes_nothing():
     assert grasp.diagram.GetOutputPort("active_action").Eval(context)[0] == action_index(
         "approach")
     palm_z = grasp.diagram.GetOutputPort("hand_state").Eval(context)[2]
-    assert palm_z < config.scene.palm_start_xyz_m[2] - 0.03  # it went down toward the box
+    start_z = probe.object_top_centre(probe.diagram.CreateDefaultContext())[2] \
+        + config.scene.palm_start_from_top_m[2]
+    assert palm_z < start_z - 0.03  # it went down toward the box
     np.testing.assert_array_equal(q.values, before)
     assert len(q) == 1 and learner.updates == 0
 

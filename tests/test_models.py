@@ -6,6 +6,8 @@ from pydrake.geometry import Capsule
 from pydrake.multibody.tree import RevoluteJoint
 
 from grasp import hand, model_generator
+from grasp.config import load_config
+from grasp.diagram import make_grasp_diagram
 from grasp.objects import MODELS_DIR
 
 
@@ -95,3 +97,23 @@ def test_mug_collision_geometry_is_not_its_convex_hull(config):
     on_wall = [mug["outer_radius_m"] - mug["wall_m"] / 2, 0.0, 0.05]
     assert min(d.distance for d in query.ComputeSignedDistanceToPoint(on_wall)
                if d.id_G in mug_geometries) < 0
+
+
+def test_the_hand_span_that_objects_are_checked_against_is_the_models():
+    from grasp.objects import HAND_SPAN_M, _obb_corners_G
+
+    config = load_config()
+    grasp = make_grasp_diagram(config)
+    context = grasp.diagram.CreateDefaultContext()  # the open posture
+    query = grasp.scene_graph.get_query_output_port().Eval(
+        grasp.scene_graph.GetMyContextFromRoot(context))
+
+    def points(*bodies):
+        return np.vstack([query.GetPoseInWorld(g).multiply(
+            _obb_corners_G(query.inspector().GetObbInGeometryFrame(g)).T).T
+            for body in bodies
+            for g in grasp.plant.GetCollisionGeometriesForBody(grasp.plant.GetBodyByName(body))])
+
+    thumb, index = points("thumb_2", "thumb_3"), points("index_2", "index_3")
+    span = np.linalg.norm(thumb[:, None, :] - index[None, :, :], axis=2).max()
+    assert abs(span - HAND_SPAN_M) < 0.005, span

@@ -75,7 +75,7 @@ def test_training_raises_the_greedy_return(tmp_path):
     config.learner.strategies = []
     config.learner.reach = 100.0  # what it learned speaks wherever the frozen run goes
     L = config.learner
-    L.initiation_set = [InitiationState([0.0, 0.0, 0.14])]
+    L.initiation_set = [InitiationState([0.0, 0.0, 0.04])]
     L.value_iteration_depth, L.episodes, L.episode_time_s = 0, 8, 2.0
     L.episodes_per_round, L.exploration, L.seed = 1, 0.1, 1
     q = train(config, tmp_path, workers=1, progress=lambda *a: None)

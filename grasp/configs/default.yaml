@@ -103,7 +103,7 @@ scene:
   object: box
   object_xy_m: [0.0, 0.0]
   object_yaw_rad: 0.0
-  palm_start_xyz_m: [0.0, 0.0, 0.2]
+  palm_start_from_top_m: [0.0, 0.0, 0.1]  # from the centre of the object's top
   wrist_start_rad: 0.0
   start_posture: open
   hand_gravity: false

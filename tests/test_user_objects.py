@@ -1,0 +1,159 @@
+"""Objects a user brings, written as a user writes them (primitives, one free body, a friction
+tag at most): starts measured from the object, the project's contact defaults, flat bases that
+lie still, and models that cannot exist refused before any simulation."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from grasp.cli import main
+from grasp.config import load_config
+from grasp.diagram import make_grasp_diagram
+from grasp.evaluation import trial_draws, trial_start
+from grasp.model_generator import OBJECT_CONTACT
+from grasp.objects import ObjectModelError, resolve_object
+from grasp.state import object_motion
+
+INERTIA = ("<inertia><ixx>{ixx}</ixx><iyy>{iyy}</iyy><izz>{izz}</izz><ixy>0</ixy><ixz>0</ixz>"
+           "<iyz>0</iyz></inertia>")
+
+
+def user_sdf(geometry, mass=0.2, pose="0 0 0 0 0 0", inertia=(4e-4, 4e-4, 2e-4), contact=""):
+    """One link with its frame at the object's centre (not at its base, as the shipped models
+    have it) and, by default, no drake: contact properties."""
+    ixx, iyy, izz = inertia
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9"><model name="thing"><link name="thing"><pose>{pose}</pose>
+  <inertial><mass>{mass}</mass>{INERTIA.format(ixx=ixx, iyy=iyy, izz=izz)}</inertial>
+  <collision name="c"><geometry>{geometry}</geometry>{contact}</collision>
+  <visual name="v"><geometry>{geometry}</geometry></visual>
+</link></model></sdf>"""
+
+
+def cylinder(radius, length):
+    return f"<cylinder><radius>{radius}</radius><length>{length}</length></cylinder>"
+
+
+@pytest.fixture
+def write(tmp_path):
+    def write_sdf(name, text):
+        path = tmp_path / f"{name}.sdf"
+        path.write_text(text)
+        return str(path)
+    return write_sdf
+
+
+def config_for(path):
+    config = load_config()
+    config.scene.object = path
+    return config
+
+
+def min_hand_object_distance(grasp, context):
+    """The smallest signed distance between any hand geometry and the object's."""
+    query = grasp.scene_graph.get_query_output_port().Eval(
+        grasp.scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    object_ids = set(grasp.object_geometries())
+    hand_ids = {g for body in grasp.plant.GetBodyIndices(grasp.hand_instance)
+                for g in grasp.plant.GetCollisionGeometriesForBody(grasp.plant.get_body(body))}
+    closest = np.inf
+    for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance=0.5):
+        ids = {pair.id_A, pair.id_B}
+        if ids & object_ids and ids & hand_ids:
+            closest = min(closest, pair.distance)
+    assert inspector is not None and np.isfinite(closest)
+    return closest
+
+
+def test_a_tall_object_starts_below_the_hand_in_every_trial(write):
+    path = write("tall", user_sdf(cylinder(0.03, 0.25)))  # 25 cm tall, frame at its middle
+    config = config_for(path)
+    grasp = make_grasp_diagram(config, resolve_object(path))
+    context = grasp.diagram.CreateDefaultContext()
+    top = grasp.object_top_centre(context)
+    assert top[2] == pytest.approx(0.25 + 0.0002, abs=1e-6)  # on the table, on its feet
+    for draw in trial_draws(5, 10, config.evaluation):
+        for condition in ("static", "moving"):
+            start = trial_start(grasp, draw, condition, config.evaluation)
+            palm_z = grasp.diagram.GetOutputPort("hand_state").Eval(start)[2]
+            assert palm_z >= top[2] + 0.02 - 1e-9
+            assert min_hand_object_distance(grasp, start) > 0.002
+    # The simulate command's default start is above it too.
+    assert min_hand_object_distance(grasp, context) > 0.05
+
+
+@pytest.mark.parametrize("geometry", [cylinder(0.033, 0.12),
+                                      "<box><size>0.08 0.05 0.05</size></box>"])
+def test_a_flat_based_object_without_feet_lies_still(write, geometry):
+    path = write("flat", user_sdf(geometry))
+    grasp = make_grasp_diagram(config_for(path), resolve_object(path))
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    grasp.diagram.GetInputPort("action").FixValue(context, [0.0])
+    grasp.diagram.GetInputPort("external_forces").FixValue(context, [])
+    simulator.AdvanceTo(1.0)
+    x = grasp.diagram.GetOutputPort("object_state").Eval(context)
+    _, _, v = object_motion(x, grasp.object_body.default_com())
+    assert np.linalg.norm(v) < 0.001  # m/s
+    assert np.linalg.norm(x[7:10]) < 0.01  # rad/s: it does not rock
+
+
+def properties_of(grasp):
+    inspector = grasp.scene_graph.model_inspector()
+    geometry = [g for g in grasp.object_geometries()
+                if not inspector.GetName(g).endswith(tuple(f"grasp_foot_{k}" for k in range(8)))]
+    props = inspector.GetProximityProperties(geometry[0])
+    return (props.GetProperty("material", "point_contact_stiffness"),
+            props.GetProperty("material", "hunt_crossley_dissipation"),
+            props.GetProperty("material", "coulomb_friction").dynamic_friction())
+
+
+def test_contact_defaults_for_a_model_that_names_none_and_its_own_kept(write, capsys):
+    plain = write("plain", user_sdf(cylinder(0.03, 0.1)))
+    source = resolve_object(plain)
+    assert len(source.contact_defaults) == 1
+    assert properties_of(make_grasp_diagram(config_for(plain), source)) == (
+        OBJECT_CONTACT["stiffness_N_per_m"], OBJECT_CONTACT["dissipation_s_per_m"],
+        OBJECT_CONTACT["mu"])
+    own = write("own", user_sdf(cylinder(0.03, 0.1), contact="""
+      <drake:proximity_properties>
+        <drake:point_contact_stiffness>30000</drake:point_contact_stiffness>
+        <drake:hunt_crossley_dissipation>5</drake:hunt_crossley_dissipation>
+        <drake:mu_dynamic>0.6</drake:mu_dynamic><drake:mu_static>0.6</drake:mu_static>
+      </drake:proximity_properties>"""))
+    source = resolve_object(own)
+    assert source.contact_defaults == ()
+    assert properties_of(make_grasp_diagram(config_for(own), source)) == (30000, 5, 0.6)
+    # The command line says so once.
+    assert main(["simulate", "--object", plain, "--actions", "hold:0.01"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("no drake: contact properties") == 1 and "50000 N/m" in out
+    assert main(["simulate", "--object", own, "--actions", "hold:0.01"]) == 0
+    assert "no drake: contact properties" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(geometry=cylinder(0.03, 0.1), mass=-0.3),
+     ["link 'thing'", "<inertial><mass> must be a positive number of kg, got -0.3"]),
+    (dict(geometry="<sphere><radius>0</radius></sphere>"),
+     ["<collision name='c'>", "every size of its sphere must be positive, got 0"]),
+    (dict(geometry=cylinder(0.03, 0.1), inertia=(1e-3, 1e-4, 1e-4)),
+     ["<inertial><inertia> is not physically valid", "ixx, iyy, izz = 0.001, 0.0001, 0.0001"]),
+    (dict(geometry="<box><size>0.3 0.3 0.05</size></box>"),
+     ["30.0 x 30.0 cm across: the hand spans at most 27 cm"]),
+    (dict(geometry="<sphere><radius>0.001</radius></sphere>"),
+     ["at most 2.0 mm in every direction"]),
+])
+def test_objects_that_cannot_exist_are_refused_by_name(write, tmp_path, capsys, kwargs, words):
+    path = write("impossible", user_sdf(**kwargs))
+    with pytest.raises(ObjectModelError):
+        resolve_object(path)
+    out = tmp_path / "result.json"
+    code = main(["eval", "--policy", "scripted", "--object", path, "--trials", "1",
+                 "--json", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and path in err[0]
+    for word in words:
+        assert word in err[0], err[0]
+    assert not out.exists()
