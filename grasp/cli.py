@@ -156,12 +156,71 @@ def _plural(count, noun):
     return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
+def _objects_list(spec):
+    """--objects: a folder's SDF files, or a comma-separated list of names and paths; each
+    checked. `test_set` is the project's test set."""
+    from grasp.objects import MODELS_DIR, TEST_SET_FOLDER
+
+    folder = MODELS_DIR / TEST_SET_FOLDER if spec == "test_set" else Path(spec)
+    names = sorted(str(p) for p in folder.glob("*.sdf")) if folder.is_dir() else \
+        [name.strip() for name in spec.split(",")]
+    if not names:
+        raise UsageError(f"--objects {spec}: no SDF file in that folder")
+    sources = []
+    for name in names:
+        try:
+            sources.append(resolve_object(name))
+        except ObjectModelError as e:
+            raise ObjectModelError(f"--objects: {e}") from None
+    if len({s.name for s in sources}) < len(sources):
+        raise UsageError(f"--objects {spec}: two objects share a name; their files would too")
+    return sources
+
+
+def _eval_objects(args, config, policy):
+    import json
+
+    from grasp.atomic import write_atomically
+    from grasp.evaluation import evaluate_objects, summary_table
+
+    if args.object is not None or args.json:
+        raise UsageError("--objects writes into --out DIR; it does not go with --object or "
+                         "--json")
+    if not args.out:
+        raise UsageError("--objects needs --out DIR for its results (one JSON per object)")
+    out = check_output_dir(args.out, "--out")
+    if (out / "summary.json").exists() and not args.force:
+        raise UsageError(f"--out {out} already holds results (summary.json): replace them "
+                         "with --force, or give another --out")
+    sources = _objects_list(args.objects)
+    for source in sources:
+        if contact_defaults_note(source):
+            print(contact_defaults_note(source))
+    print(f"{policy.name} on {len(sources)} objects, {args.condition}, "
+          f"{_plural(args.trials, 'trial')} each, seed {args.seed}")
+    results = evaluate_objects(config, sources, policy, args.trials, args.seed, args.condition,
+                               workers=_processes(args.workers))
+    for result in results:
+        write_atomically(out / f"{result['object']}.json", json.dumps(result, indent=1) + "\n")
+    summary = [{k: v for k, v in r.items() if k != "per_trial"} for r in results]
+    write_atomically(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    print(summary_table(results))
+    print(f"wrote {out}/summary.json and a JSON per object")
+    return 0
+
+
 def _eval(args):
     import json
 
     from grasp.atomic import write_atomically
     from grasp.evaluation import evaluate, make_policy
 
+    if args.objects:
+        config = load_config(args.config)
+        return _eval_objects(args, config, make_policy(args.policy, config))
+    if args.out or args.force:
+        raise UsageError("--out and --force go with --objects; one object's results go to "
+                         "--json FILE")
     if args.json:
         check_output_file(args.json, "--json")
     config = load_config(args.config)
@@ -325,6 +384,15 @@ def make_parser():
                                  "every policy (default: %(default)s, the demo's test draws)")
     evaluation.add_argument("--json", default=None, metavar="FILE",
                             help="write the results and every trial to FILE (default: none)")
+    evaluation.add_argument("--objects", default=None, metavar="DIR_OR_LIST",
+                            help="the same trials on each object of a folder of SDF files, a "
+                                 "comma-separated list, or test_set (the project's test "
+                                 "objects); one JSON per object and summary.json into --out, "
+                                 "and a table (default: none, --object alone)")
+    evaluation.add_argument("--out", default=None, metavar="DIR",
+                            help="the folder for --objects' results (default: none)")
+    evaluation.add_argument("--force", action="store_true",
+                            help="replace the results an --out folder holds")
     evaluation.add_argument("--condition", choices=CONDITIONS, default="static",
                             help="static: the object at rest on the table; moving: it starts "
                                  "8 cm away and slides toward the hand at 0.1-0.3 m/s "

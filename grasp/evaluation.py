@@ -484,6 +484,49 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
     return summarize(records, source.name, policy.name, condition, seed, ranges)
 
 
+def evaluate_objects(config, sources, policy, trials, seed, condition="static", workers=None,
+                     out=print):
+    """The same trials (trial k: the same draw and seed) on each object in turn; the results
+    in order, each as `evaluate` gives it, with its deepest penetration."""
+    import copy
+
+    results = []
+    for source in sources:
+        each = copy.deepcopy(config)
+        each.scene.object = source.path or source.name
+        result = evaluate(each, source, policy, trials, seed, condition, workers,
+                          out=lambda line: None)
+        results.append(result)
+        out(f"  {summary_row(result)}")
+    return results
+
+
+def deepest_penetration_m(result) -> float:
+    return max((r.get("deepest_penetration_m") or 0.0 for r in result["per_trial"]),
+               default=0.0)
+
+
+def summary_row(result) -> str:
+    def rate(key):
+        low, high = result[f"{key}_ci95"]
+        return f"{result[f'{key}_success_rate']:4.0%} ({low:.0%}-{high:.0%})"
+    failed = f"  {result['failed_simulations']} failed" if result["failed_simulations"] else ""
+    return (f"{result['object']:14s} lift {rate('lift'):15s} shake {rate('shake'):15s} "
+            f"deepest {1000 * deepest_penetration_m(result):4.1f} mm{failed}")
+
+
+def summary_table(results) -> str:
+    """A text table of per-object results, and their mean."""
+    lines = [f"{'object':14s} {'lift (95%)':20s} {'shake (95%)':21s} penetration"]
+    lines += [summary_row(r) for r in results]
+    if results:
+        lift = sum(r["lift_success_rate"] for r in results) / len(results)
+        shake = sum(r["shake_success_rate"] for r in results) / len(results)
+        lines.append(f"{'mean':14s} lift {lift:4.0%}{'':11s} shake {shake:4.0%}{'':11s} "
+                     f"deepest {1000 * max(deepest_penetration_m(r) for r in results):4.1f} mm")
+    return "\n".join(lines)
+
+
 def summarize(records, object_name, policy_name, condition, seed, ranges):
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)

@@ -481,8 +481,18 @@ GENERATORS = {
 }
 
 
+def _with_test_set(generators):
+    from grasp.test_set import generators as test_set_generators
+
+    return {**generators, **test_set_generators()}
+
+
+GENERATORS = _with_test_set(GENERATORS)
+
+
 def main():
     for filename, make in GENERATORS.items():
+        (MODELS_DIR / filename).parent.mkdir(parents=True, exist_ok=True)
         (MODELS_DIR / filename).write_text(make())
         print(f"wrote models/{filename}")
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import (Box, Capsule, Cylinder, Ellipsoid, ProximityProperties,
-                              RoleAssign, SceneGraph, Sphere)
+from pydrake.geometry import (Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh,
+                              ProximityProperties, RoleAssign, SceneGraph, Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, CoulombFriction,
@@ -27,6 +27,7 @@ from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 PACKAGE_NAME = "grasp_models"
 SHIPPED_OBJECTS = ("box", "mug", "banana")
+TEST_SET_FOLDER = "test_set"  # the project's test objects, never trained on
 
 
 class ObjectModelError(ValueError):
@@ -59,17 +60,26 @@ class ObjectSource:
         return parser.AddModels(file_name=self.path)
 
 
+def test_set_names() -> tuple:
+    """The objects of the project's test set (models/test_set/), by name."""
+    return tuple(sorted(p.stem for p in (MODELS_DIR / TEST_SET_FOLDER).glob("*.sdf")))
+
+
 def resolve_object(name_or_path: str) -> ObjectSource:
-    """A shipped object's name, or a path to an SDF file; checks that it can be used."""
+    """A shipped object's name, a test-set object's name, or a path to an SDF file; checks
+    that it can be used. Test-set objects load as a user's files do."""
     if name_or_path in SHIPPED_OBJECTS:
         return ObjectSource(name=name_or_path, url=package_url(f"{name_or_path}.sdf"))
+    if name_or_path in test_set_names():
+        name_or_path = str(MODELS_DIR / TEST_SET_FOLDER / f"{name_or_path}.sdf")
     if not name_or_path.strip():
         raise ObjectModelError(f"an empty object name; expected one of "
                                f"{', '.join(SHIPPED_OBJECTS)} or a path to an SDF file")
     path = Path(name_or_path)
     if path.suffix.lower() != ".sdf" and not path.exists():
         raise ObjectModelError(f"unknown object {name_or_path!r}: expected one of "
-                               f"{', '.join(SHIPPED_OBJECTS)} or a path to an SDF file")
+                               f"{', '.join(SHIPPED_OBJECTS)}, a test-set object "
+                               f"({', '.join(test_set_names())}) or a path to an SDF file")
     if path.is_dir():
         raise ObjectModelError(f"{path}: is a folder; expected an SDF file")
     if not path.is_file():
@@ -299,6 +309,8 @@ def _add_feet(plant, scene_graph, body, geometries):
             r = shape.radius() - inset
             rim = [(r * math.cos(2 * math.pi * (k + 0.5) / 8),
                     r * math.sin(2 * math.pi * (k + 0.5) / 8)) for k in range(8)]
+        elif isinstance(shape, (Mesh, Convex)):
+            rim = _hull_base_rim(inspector, geometry, inset)
         else:
             continue
         R_BG = X_BG.rotation().matrix()
@@ -313,6 +325,25 @@ def _add_feet(plant, scene_graph, body, geometries):
         properties.AddProperty("material", "hunt_crossley_dissipation", c["dissipation_s_per_m"])
         plant.RegisterCollisionGeometry(body, RigidTransform(p_B), Sphere(FOOT_RADIUS_M),
                                         f"grasp_foot_{k}", properties)
+
+
+def _hull_base_rim(inspector, geometry, inset, most=8):
+    """Points (in the geometry's frame) around the flat bottom of a mesh's convex hull, which
+    point contact uses: its lowest vertices, pulled in toward their centre by `inset`; none
+    when the bottom is a point or an edge."""
+    hull = inspector.GetConvexHull(geometry)
+    vertices = np.array([hull.vertex(k) for k in range(hull.num_vertices())])
+    low = vertices[vertices[:, 2] < vertices[:, 2].min() + 1e-4]
+    if len(low) < 3 or np.linalg.matrix_rank(low[:, :2] - low[0, :2], tol=1e-4) < 2:
+        return []
+    centre = low[:, :2].mean(axis=0)
+    angles = np.arctan2(*(low[:, :2] - centre).T[::-1])
+    low = low[np.argsort(angles)][::max(1, math.ceil(len(low) / most))]
+    rim = []
+    for x, y, _ in low:
+        away = np.array([x, y]) - centre
+        rim.append(tuple(centre + away * max(0.0, 1 - inset / np.linalg.norm(away))))
+    return rim
 
 
 def _lowest_z(inspector, geometry) -> float:
