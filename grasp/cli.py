@@ -159,22 +159,20 @@ def _plural(count, noun):
 def _objects_list(spec):
     """--objects: a folder's SDF files, or a comma-separated list of names and paths; each
     checked. `test_set` is the project's test set."""
-    from grasp.objects import MODELS_DIR, TEST_SET_FOLDER
+    from grasp.objects import resolve_objects
 
-    folder = MODELS_DIR / TEST_SET_FOLDER if spec == "test_set" else Path(spec)
-    names = sorted(str(p) for p in folder.glob("*.sdf")) if folder.is_dir() else \
-        [name.strip() for name in spec.split(",")]
-    if not names:
-        raise UsageError(f"--objects {spec}: no SDF file in that folder")
-    sources = []
-    for name in names:
-        try:
-            sources.append(resolve_object(name))
-        except ObjectModelError as e:
-            raise ObjectModelError(f"--objects: {e}") from None
-    if len({s.name for s in sources}) < len(sources):
-        raise UsageError(f"--objects {spec}: two objects share a name; their files would too")
-    return sources
+    if spec == "test_set":
+        names = []
+    elif Path(spec).is_dir():
+        names = sorted(str(p) for p in Path(spec).glob("*.sdf"))
+        if not names:
+            raise UsageError(f"--objects {spec}: no SDF file in that folder")
+    else:
+        names = [name.strip() for name in spec.split(",")]
+    try:
+        return resolve_objects(names)
+    except ObjectModelError as e:
+        raise ObjectModelError(f"--objects: {e}") from None
 
 
 def _eval_objects(args, config, policy):

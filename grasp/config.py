@@ -245,6 +245,11 @@ class DemoConfig:
     trials: int = 20
     moving_trials: int = 5
     seed: int = 1
+    # The test set (objects never trained on, loaded as a user's files are): the learned and
+    # the scripted policy, at rest, this many trials per object (0: skipped). `test_set`
+    # names its objects (names or SDF paths); empty: every object of models/test_set.
+    test_set: list[str] = field(default_factory=list)
+    test_set_trials: int = 10
 
 
 @dataclass
@@ -423,6 +428,8 @@ def _validate_demo(d: DemoConfig):
     for name in ("trials", "moving_trials"):
         if getattr(d, name) < 1:
             raise ConfigError(f"demo.{name} must be at least 1, got {getattr(d, name)}")
+    if d.test_set_trials < 0:
+        raise ConfigError(f"demo.test_set_trials must be at least 0, got {d.test_set_trials}")
     if not d.objects:
         raise ConfigError("demo.objects is empty")
     for condition in d.conditions:

@@ -30,9 +30,10 @@ import numpy as np
 from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
-from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, evaluate,
-                              rules_policy, run_trial, trial_draws, trial_seed)
-from grasp.objects import ObjectModelError, resolve_object
+from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, deepest_penetration_m,
+                              evaluate, evaluate_objects, rules_policy, run_trial, trial_draws,
+                              trial_seed)
+from grasp.objects import ObjectModelError, resolve_object, resolve_objects
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
                           write_report)
@@ -116,6 +117,10 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
             resolve_object(name)  # a bad name stops here, before any work
         except ObjectModelError as e:
             raise ObjectModelError(f"{field}: {e}") from None
+    try:
+        test_set = resolve_objects(demo.test_set) if demo.test_set_trials > 0 else []
+    except ObjectModelError as e:
+        raise ObjectModelError(f"demo.test_set: {e}") from None
     config.scene.object = demo.train_object
     # From here the folder is this run's: an earlier summary would describe other policies.
     (out_dir / SUMMARY).unlink(missing_ok=True)
@@ -160,6 +165,20 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
                     f"{result['lift_success_rate']:4.0%}  shake "
                     f"{result['shake_success_rate']:4.0%}  ({trials} trials, "
                     f"{time.perf_counter() - t0:.0f} s)")
+    test_set_results = []
+    if test_set:
+        out(f"  the test set ({len(test_set)} objects never trained on), learned and scripted, "
+            f"{demo.test_set_trials} trials each at rest")
+        for policy_name in ("learned", "scripted"):
+            for result in evaluate_objects(config, test_set, policies[policy_name],
+                                           demo.test_set_trials, demo.seed,
+                                           out=lambda line: out(f"  {policy_name:9s}{line}")):
+                write_atomically(out_dir / "eval" / "test_set" /
+                                 f"{policy_name}_{result['object']}.json",
+                                 json.dumps(result, indent=1) + "\n")
+                test_set_results.append(dict(
+                    {k: v for k, v in result.items() if k != "per_trial"},
+                    deepest_penetration_m=deepest_penetration_m(result)))
     timing["evaluation_s"] = time.perf_counter() - t0
     comparisons = compare(evaluations)
 
@@ -195,6 +214,7 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
                "evaluations": [{k: v for k, v in e.items() if k != "per_trial"}
                                for e in evaluations],
                "comparisons": comparisons, "targets": TARGETS, "recordings": recordings,
+               "test_set": test_set_results,
                "quality_trace": quality_trace, "timing": timing,
                "notes": notes(evaluations, comparisons)}
     timing["demo_s"] = time.perf_counter() - started

@@ -88,6 +88,17 @@ def resolve_object(name_or_path: str) -> ObjectSource:
     return check_object(source)
 
 
+def resolve_objects(names) -> list:
+    """Several objects (names or paths), each checked; none: the project's whole test set."""
+    names = list(names) or [str(MODELS_DIR / TEST_SET_FOLDER / f"{n}.sdf")
+                            for n in test_set_names()]
+    sources = [resolve_object(name) for name in names]
+    if len({s.name for s in sources}) < len(sources):
+        raise ObjectModelError(f"two objects share a name ({', '.join(s.name for s in sources)})"
+                               ": their result files would too")
+    return sources
+
+
 def contact_defaults_note(source: ObjectSource) -> str:
     """What to tell a user whose model names no contact properties (empty if it names them)."""
     if not source.contact_defaults:

@@ -191,6 +191,34 @@ def _results_table(evaluations, targets):
             "<th>target</th></tr>\n" + "\n".join(rows) + "\n</table>")
 
 
+def _test_set_table(rows):
+    """The test set: per object, the learned and the scripted policy side by side."""
+    by_object = {}
+    for r in rows:
+        by_object.setdefault(r["object"], {})[r["policy"]] = r
+    policies = ("learned", "scripted")
+    lines = []
+    for name, results in by_object.items():
+        cells = "".join(
+            f"<td>{_percent(results[p]['lift_success_rate'], results[p]['lift_ci95'])}</td>"
+            f"<td>{_percent(results[p]['shake_success_rate'], results[p]['shake_ci95'])}</td>"
+            if p in results else "<td>-</td><td>-</td>" for p in policies)
+        deepest = max(r.get("deepest_penetration_m", 0.0) for r in results.values())
+        trials = max(r["trials"] for r in results.values())
+        lines.append(f"<tr><td>{html.escape(name)}</td><td>{trials}</td>{cells}"
+                     f"<td>{1000 * deepest:.1f}</td></tr>")
+    means = []
+    for p in policies:
+        chosen = [r for r in rows if r["policy"] == p]
+        for key in ("lift", "shake"):
+            means.append(f"<td>{np.mean([r[f'{key}_success_rate'] for r in chosen]):.0%}</td>"
+                         if chosen else "<td>-</td>")
+    lines.append(f"<tr><td><b>mean</b></td><td></td>{''.join(means)}<td></td></tr>")
+    return ("<table><tr><th>object</th><th>trials</th><th>learned lift</th>"
+            "<th>learned shake</th><th>scripted lift</th><th>scripted shake</th>"
+            "<th>deepest penetration (mm)</th></tr>\n" + "\n".join(lines) + "\n</table>")
+
+
 def _comparisons_table(comparisons):
     rows = []
     for c in comparisons:
@@ -230,6 +258,17 @@ def _timing_table(timing):
     return ("<table><tr><th>figure</th><th>this run</th><th>the paper</th></tr>\n"
             + "\n".join(f"<tr><td>{a}</td><td>{b}</td><td>{c}</td></tr>" for a, b, c in rows)
             + "\n</table>")
+
+
+def _test_set_section(rows):
+    if not rows:
+        return ""
+    return ("<h2>The test set: objects never trained on</h2><p>The project's test objects "
+            "(models/test_set), loaded as a user's SDF files are: the frozen learned policy and "
+            "the scripted baseline, at rest, on the same draws (Wilson 95% intervals). "
+            "Targets: lift at least 90% on average and 70% on every object, shake at least "
+            "80% on average, at or above the scripted baseline, penetration at most 2 mm.</p>"
+            + _test_set_table(rows))
 
 
 def _ranges_text(ranges):
@@ -383,6 +422,7 @@ no rules at all (the paper's learner alone); <i>rules</i> the strategy rules alo
 <i>scripted</i> approaches the object (it knows where it is), closes and holds, never turning
 the wrist; <i>random</i> picks a basis action uniformly at every decision.</p>
 {_results_table(evaluations, summary.get('targets', {}))}
+{_test_set_section(summary.get('test_set', []))}
 <ul>{notes}</ul>
 <h2>What learning buys: paired draws</h2>
 <p>Trial k is the same draw for every policy. A draw is won by the first policy of a pair when

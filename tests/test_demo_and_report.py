@@ -31,6 +31,8 @@ demo:
   trials: 2
   moving_trials: 1
   seed: 1
+  test_set: [can]
+  test_set_trials: 1
 """
 
 
@@ -76,6 +78,11 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     page = (demo_dir / "index.html").read_text()
     assert "<table>" in page and "box.html" in page and "learning_curve.svg" in page
     assert "box_moving.html" in page
+    # The test set: the learned and the scripted policy on an object never trained on.
+    assert {(r["policy"], r["object"], r["trials"]) for r in summary["test_set"]} == {
+        ("learned", "can", 1), ("scripted", "can", 1)}
+    assert (demo_dir / "eval" / "test_set" / "learned_can.json").is_file()
+    assert "The test set: objects never trained on" in page and "<td>can</td>" in page
     for html_file in ("index.html", "box.html", "box_moving.html"):
         html_file = demo_dir / html_file
         text = html_file.read_text()

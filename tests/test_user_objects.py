@@ -157,3 +157,64 @@ def test_objects_that_cannot_exist_are_refused_by_name(write, tmp_path, capsys, 
     for word in words:
         assert word in err[0], err[0]
     assert not out.exists()
+
+
+def test_the_test_set_spans_what_a_user_brings_and_lies_still():
+    from grasp.objects import resolve_objects
+    from grasp.test_set import TEST_OBJECTS
+
+    sources = resolve_objects([])
+    assert len(sources) >= 12 and {s.name for s in sources} == {o.name for o in TEST_OBJECTS}
+    assert {"box", "mug", "banana"}.isdisjoint(s.name for s in sources)
+    with_tags = [s for s in sources if not s.contact_defaults]
+    assert 0 < len(with_tags) < len(sources)  # some name their contact, some do not
+    assert all(0.05 <= o.mass_kg <= 0.5 for o in TEST_OBJECTS)
+    meshes = [s for s in sources if s.name in ("cone", "hex_prism")]
+    assert len(meshes) == 2
+    for source in sources:
+        grasp = make_grasp_diagram(config_for(source.path), source)
+        corners = grasp.object_corners_B
+        extent = corners.max(axis=0) - corners.min(axis=0)
+        assert 0.03 <= max(extent) <= 0.25 + 1e-3, (source.name, extent)
+        simulator = Simulator(grasp.diagram)
+        context = simulator.get_mutable_context()
+        grasp.diagram.GetInputPort("action").FixValue(context, [0.0])
+        grasp.diagram.GetInputPort("external_forces").FixValue(context, [])
+        simulator.AdvanceTo(1.0)
+        x = grasp.diagram.GetOutputPort("object_state").Eval(context)
+        _, p, v = object_motion(x, grasp.object_body.default_com())
+        assert np.linalg.norm(v) < 0.001, source.name
+        assert p[2] > 0.0, source.name
+
+
+def test_a_mesh_object_is_grasped_and_lifted():
+    from grasp.simulate import (SCRIPTED_GRASP, held_grasp_summary, parse_action_sequence,
+                                run_sequence)
+
+    source = resolve_object("hex_prism")  # an OBJ mesh: point contact uses its convex hull
+    grasp = make_grasp_diagram(config_for(source.path), source)
+    summary = held_grasp_summary(run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP)))
+    assert summary["clearance_m"] >= 0.05 and summary["slip_m"] < 0.01
+    assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
+    assert summary["max_object_depth_m"] <= 0.002
+
+
+def test_eval_objects_writes_a_json_per_object_and_refuses_to_overwrite(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "grasp.cli", "eval", "--policy", "scripted", "--objects",
+               "can,small_cube", "--trials", "1", "--workers", "1", "--out", "results"]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "can " in done.stdout and "small_cube" in done.stdout and "mean" in done.stdout
+    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    assert [r["object"] for r in summary] == ["can", "small_cube"]
+    for name in ("can", "small_cube"):
+        record = json.loads((tmp_path / "results" / f"{name}.json").read_text())
+        assert record["trials"] == 1 and len(record["per_trial"]) == 1
+    before = (tmp_path / "results" / "summary.json").read_bytes()
+    again = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "--force" in again.stderr
+    assert (tmp_path / "results" / "summary.json").read_bytes() == before
