@@ -10,16 +10,19 @@ it lies still under point contact.
 """
 
 import math
+import re
+import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import (Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh,
-                              ProximityProperties, RoleAssign, SceneGraph, Sphere)
+from pydrake.geometry import (Box, Capsule, Convex, Cylinder, Mesh, ProximityProperties,
+                              RoleAssign, SceneGraph, Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, CoulombFriction,
                                      MultibodyPlant)
+from pydrake.multibody.tree import RotationalInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
@@ -90,8 +93,7 @@ def resolve_object(name_or_path: str) -> ObjectSource:
 
 def resolve_objects(names) -> list:
     """Several objects (names or paths), each checked; none: the project's whole test set."""
-    names = list(names) or [str(MODELS_DIR / TEST_SET_FOLDER / f"{n}.sdf")
-                            for n in test_set_names()]
+    names = list(names) or list(test_set_names())
     sources = [resolve_object(name) for name in names]
     if len({s.name for s in sources}) < len(sources):
         raise ObjectModelError(f"two objects share a name ({', '.join(s.name for s in sources)})"
@@ -155,16 +157,6 @@ def check_object(source: ObjectSource) -> ObjectSource:
     geometries = plant.GetCollisionGeometriesForBody(body)
     if not geometries:
         raise ObjectModelError(f"{link}: no <collision> geometry: the hand has nothing to touch")
-    for geometry in geometries:
-        name = inspector.GetName(geometry).split("::")[-1]
-        if not np.all(np.isfinite(inspector.GetPoseInFrame(geometry).GetAsMatrix4())):
-            raise ObjectModelError(f"{link}: <collision name={name!r}> has a pose that is not "
-                                   "finite")
-        sizes = _shape_sizes(inspector.GetShape(geometry))
-        if sizes is not None and not all(math.isfinite(s) and s > 0 for s in sizes):
-            raise ObjectModelError(f"{link}: <collision name={name!r}>: every size of its "
-                                   f"{type(inspector.GetShape(geometry)).__name__.lower()} "
-                                   f"must be positive, got {', '.join(f'{s:g}' for s in sizes)}")
     corners = collision_box_corners(plant, scene_graph, body)
     extent = corners.max(axis=0) - corners.min(axis=0)
     if min(extent[:2]) > HAND_SPAN_M:
@@ -183,11 +175,6 @@ def check_object(source: ObjectSource) -> ObjectSource:
 
 def _check_declared(path: Path):
     """Checks the masses, inertias, collision sizes and poses an SDF file declares."""
-    import re
-    import xml.etree.ElementTree as ElementTree
-
-    from pydrake.multibody.tree import RotationalInertia
-
     text = re.sub(r"<(/?)drake:", r"<\1drake_", path.read_text(encoding="utf-8"))
     try:
         root = ElementTree.fromstring(text)
@@ -236,21 +223,6 @@ def _check_declared(path: Path):
                         f"{where}: <collision name={collision.get('name')!r}>: every size of "
                         f"its {shape.tag} must be positive, got "
                         f"{', '.join(f'{v:g}' for v in sizes)}")
-
-
-def _shape_sizes(shape):
-    """The sizes that make a primitive (None for meshes and other shapes)."""
-    if isinstance(shape, Sphere):
-        return (shape.radius(),)
-    if isinstance(shape, Box):
-        return (shape.width(), shape.depth(), shape.height())
-    if isinstance(shape, Cylinder):
-        return (shape.radius(), shape.length())
-    if isinstance(shape, Capsule):
-        return (shape.radius(),)  # a capsule of length 0 is a sphere
-    if isinstance(shape, Ellipsoid):
-        return (shape.a(), shape.b(), shape.c())
-    return None
 
 
 def _has_contact_properties(properties) -> bool:
