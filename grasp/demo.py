@@ -10,7 +10,9 @@ Steps, all into DIR (default reports/demo):
 3. the ablation: `learned` (rules and training), `learned-alone`, `rules` (the strategies
    alone, untrained), `scripted` and `random`, each on every object and condition of `demo`,
    the same seeded draws for all: DIR/eval/<policy>_<object>_<condition>.json, and for the
-   pairs that matter the draws won and lost and an exact sign test;
+   pairs that matter the draws won and lost and an exact sign test; then the learned and the
+   scripted policy on the test set (objects never trained on, `demo.test_set`):
+   DIR/eval/test_set/<policy>_<object>.json;
 4. a meshcat recording of trial 0 of the learned policy on each object (static), and on the
    first object moving: DIR/<object>.html, DIR/<object>_moving.html;
 5. timings measured in this run: DIR/summary.json; then the page: DIR/index.html
