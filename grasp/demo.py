@@ -35,7 +35,7 @@ from grasp.config import load_config
 from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, deepest_penetration_m,
                               evaluate, evaluate_objects, rules_policy, run_trial, trial_draws,
                               trial_seed)
-from grasp.objects import ObjectModelError, resolve_object, resolve_objects
+from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
                           write_report)
@@ -61,7 +61,8 @@ PAIRS = (("learned", "rules"), ("learned-alone", "scripted"), ("learned", "scrip
 # one trial per policy and object, at rest only, simulated at training's coarser step.
 QUICK = {"episodes": 8, "episodes_per_round": 4, "value_iteration_depth": 1,
          "initiation_states": 2, "checkpoint_every": 8, "validation_trials": 2,
-         "trials": 1, "moving_trials": 1, "conditions": ["static"]}
+         "trials": 1, "moving_trials": 1, "conditions": ["static"],
+         "test_set_objects": 3, "test_set_trials": 1}
 
 
 SUMMARY = "summary.json"
@@ -93,6 +94,8 @@ def make_quick(config):
     L.validation_trials = min(L.validation_trials, QUICK["validation_trials"])
     d.trials, d.moving_trials = QUICK["trials"], QUICK["moving_trials"]
     d.conditions = [c for c in d.conditions if c in QUICK["conditions"]] or QUICK["conditions"]
+    d.test_set = (d.test_set or list(test_set_names()))[:QUICK["test_set_objects"]]
+    d.test_set_trials = min(d.test_set_trials, QUICK["test_set_trials"])
     if L.time_step_s > 0:
         config.plant.time_step = L.time_step_s
     return config

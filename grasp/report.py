@@ -297,6 +297,15 @@ td,th{padding:3px 9px;text-align:left;border-bottom:1px solid #ddd}
 iframe{border:1px solid #ccc} pre{background:#f6f6f6;padding:1em;overflow:auto}</style>"""
 
 
+def _config_text(run: Path) -> str:
+    path = run / "config.yaml"
+    return path.read_text(encoding="utf-8") if path.exists() else "(config.yaml missing)"
+
+
+def _config_section(run: Path) -> str:
+    return f"<h2>Config used</h2>\n<pre>{html.escape(_config_text(run))}</pre>"
+
+
 def _write_training_report(run: Path) -> Path:
     """The page of a `grasp train` run: its learning curves, how its episodes ended, and its
     validation success when it validated."""
@@ -305,11 +314,8 @@ def _write_training_report(run: Path) -> Path:
     episodes = read_episodes(run / "episodes.jsonl")
     if not episodes:
         raise ReportError(f"{run / 'episodes.jsonl'}: no episode logged yet")
-    config_path = run / "config.yaml"
-    config_text = config_path.read_text(encoding="utf-8") if config_path.exists() \
-        else "(config.yaml missing)"
     try:
-        scene = (yaml.safe_load(config_text) or {}).get("scene", {})
+        scene = (yaml.safe_load(_config_text(run)) or {}).get("scene", {})
         object_name = str(scene.get("object", "box")) if isinstance(scene, dict) else "box"
     except yaml.YAMLError:
         object_name = "(unreadable config.yaml)"
@@ -355,8 +361,7 @@ its config and, when it validated, the frozen greedy policy's success on the val
 at every checkpoint. <code>grasp eval --policy policy.npz</code> measures the policy itself.</p>
 <table>{table}</table>
 {pictures}
-<h2>Config used</h2>
-<pre>{html.escape(config_text)}</pre>
+{_config_section(run)}
 </body></html>
 """
     path = run / "index.html"
@@ -371,8 +376,6 @@ RUNS = {"learned": ("episodes.jsonl", "validation.jsonl"),
 
 def _write_report(run: Path) -> Path:
     summary = _read_json(run / "summary.json")
-    config_text = (run / "config.yaml").read_text(encoding="utf-8") \
-        if (run / "config.yaml").exists() else "(config.yaml missing)"
     logs = {name: read_episodes(run / log) for name, (log, _) in RUNS.items()}
     write_atomically(run / "learning_curve.svg",
                      learning_curve_svg({k: v for k, v in logs.items() if v}))
@@ -399,7 +402,8 @@ def _write_report(run: Path) -> Path:
         for r in summary["recordings"])
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in summary.get("notes", []))
     quick = ("<p class='missed'>A quick run (grasp demo --quick): 8 training episodes per run, "
-             "one trial per policy and object, at rest only, at training's plant step; a first "
+             "one trial per policy and object (three of the test set), at rest only, at "
+             "training's plant step; a first "
              "look at every step, whose figures are not results.</p>"
              if summary.get("quick") else "")
     comparisons = summary.get("comparisons", [])
@@ -442,8 +446,7 @@ start and at every checkpoint of training.</p>
 <h2>Timing</h2>
 {_timing_table(summary['timing'])}
 <p>Measured on this machine ({html.escape(summary['timing'].get('machine', ''))}).</p>
-<h2>Config used</h2>
-<pre>{html.escape(config_text)}</pre>
+{_config_section(run)}
 </body></html>
 """
     path = run / "index.html"

@@ -88,15 +88,22 @@ def test_a_tall_object_starts_below_the_hand_in_every_trial(write):
 def test_a_flat_based_object_without_feet_lies_still(write, geometry):
     path = write("flat", user_sdf(geometry))
     grasp = make_grasp_diagram(config_for(path), resolve_object(path))
+    _, v, w = at_rest_after(grasp, 1.0)
+    assert np.linalg.norm(v) < 0.001  # m/s
+    assert np.linalg.norm(w) < 0.01  # rad/s: it does not rock
+
+
+def at_rest_after(grasp, seconds):
+    """The object's centre of mass (position, velocity) and its angular velocity after
+    `seconds` with the hand holding still above it."""
     simulator = Simulator(grasp.diagram)
     context = simulator.get_mutable_context()
     grasp.diagram.GetInputPort("action").FixValue(context, [0.0])
     grasp.diagram.GetInputPort("external_forces").FixValue(context, [])
-    simulator.AdvanceTo(1.0)
+    simulator.AdvanceTo(seconds)
     x = grasp.diagram.GetOutputPort("object_state").Eval(context)
-    _, _, v = object_motion(x, grasp.object_body.default_com())
-    assert np.linalg.norm(v) < 0.001  # m/s
-    assert np.linalg.norm(x[7:10]) < 0.01  # rad/s: it does not rock
+    _, p, v = object_motion(x, grasp.object_body.default_com())
+    return p, v, x[7:10]
 
 
 def properties_of(grasp):
@@ -176,13 +183,7 @@ def test_the_test_set_spans_what_a_user_brings_and_lies_still():
         corners = grasp.object_corners_B
         extent = corners.max(axis=0) - corners.min(axis=0)
         assert 0.03 <= max(extent) <= 0.25 + 1e-3, (source.name, extent)
-        simulator = Simulator(grasp.diagram)
-        context = simulator.get_mutable_context()
-        grasp.diagram.GetInputPort("action").FixValue(context, [0.0])
-        grasp.diagram.GetInputPort("external_forces").FixValue(context, [])
-        simulator.AdvanceTo(1.0)
-        x = grasp.diagram.GetOutputPort("object_state").Eval(context)
-        _, p, v = object_motion(x, grasp.object_body.default_com())
+        p, v, _ = at_rest_after(grasp, 1.0)
         assert np.linalg.norm(v) < 0.001, source.name
         assert p[2] > 0.0, source.name
 
