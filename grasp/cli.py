@@ -416,7 +416,7 @@ def make_parser():
                       help="replace the demo run that --out holds")
     demo.add_argument("--quick", action="store_true",
                       help="the same steps with short training and a few trials, for a first "
-                           "look (under two minutes on 2 cores; the page says so)")
+                           "look (under three minutes on 2 cores; the page says so)")
     demo.add_argument("--config", default=None, metavar="FILE",
                       help="a YAML file read over the committed defaults (sections learner, "
                            "demo, ...; default: none)")

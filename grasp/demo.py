@@ -168,12 +168,14 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
                 evaluations.append(result)
                 out(f"  {name:7s} {condition:7s} {policy_name:13s} lift "
                     f"{result['lift_success_rate']:4.0%}  shake "
-                    f"{result['shake_success_rate']:4.0%}  ({trials} trials, "
+                    f"{result['shake_success_rate']:4.0%}  ({trials} trial"
+                    f"{'' if trials == 1 else 's'}, "
                     f"{time.perf_counter() - t0:.0f} s)")
     test_set_results = []
     if test_set:
         out(f"  the test set ({len(test_set)} objects never trained on), learned and scripted, "
-            f"{demo.test_set_trials} trials each at rest")
+            f"{demo.test_set_trials} trial{'' if demo.test_set_trials == 1 else 's'} each at "
+            "rest")
         for policy_name in ("learned", "scripted"):
             for result in evaluate_objects(config, test_set, policies[policy_name],
                                            demo.test_set_trials, demo.seed,
