@@ -223,3 +223,13 @@ def test_the_learning_plots_draw_both_runs_in_a_browser(demo_dir, tmp_path, plot
     from grasp.report import RUN_COLOURS
     for name in ("learned", "learned-alone"):
         assert drawn(RUN_COLOURS[name][0]) > 30, f"{plot}: no {name} line"
+
+
+def test_quick_shrinks_every_step_the_test_set_too():
+    from grasp.config import load_config
+    from grasp.demo import QUICK, make_quick
+
+    config = make_quick(load_config())
+    assert config.learner.episodes == QUICK["episodes"]
+    assert config.demo.trials == 1 and config.demo.conditions == ["static"]
+    assert len(config.demo.test_set) == 3 and config.demo.test_set_trials == 1
