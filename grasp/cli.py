@@ -116,11 +116,9 @@ def _new_run(args):
     if not args.out:
         raise UsageError("grasp train needs --out DIR (or --resume DIR)")
     out = check_output_dir(args.out, "--out")
-    existing = run_files_in(out)
-    if existing and not args.force:
-        raise UsageError(f"--out {out} already holds a training run "
-                         f"({', '.join(f.name for f in existing)}): go on with it with "
-                         f"--resume {out}, or start it over with --force")
+    if not args.force:
+        _refuse_to_replace(out, run_files_in(out), "a training run",
+                           f"go on with it with --resume {out}, or start it over with --force")
     return out, load_config(args.config), None
 
 
@@ -187,9 +185,9 @@ def _eval_objects(args, config, policy):
     if not args.out:
         raise UsageError("--objects needs --out DIR for its results (one JSON per object)")
     out = check_output_dir(args.out, "--out")
-    if (out / "summary.json").exists() and not args.force:
-        raise UsageError(f"--out {out} already holds results (summary.json): replace them "
-                         "with --force, or give another --out")
+    if not args.force:
+        _refuse_to_replace(out, [f for f in [out / "summary.json"] if f.exists()], "results",
+                           "replace them with --force, or give another --out")
     sources = _objects_list(args.objects)
     for source in sources:
         if contact_defaults_note(source):
@@ -243,12 +241,9 @@ def _demo(args):
     from grasp.demo import run_demo, run_files
 
     out = check_output_dir(args.out or (QUICK_OUT if args.quick else DEMO_OUT), "--out")
-    existing = run_files(out)
-    if existing and not args.force:
-        raise UsageError(f"--out {out} already holds a demo run "
-                         f"({', '.join(f.name for f in existing[:3])}"
-                         f"{', ...' if len(existing) > 3 else ''}): replace it with --force, "
-                         "or give another --out")
+    if not args.force:
+        _refuse_to_replace(out, run_files(out), "a demo run",
+                           "replace it with --force, or give another --out")
     run_demo(out, config_path=args.config, quick=args.quick)
     return 0
 
@@ -301,6 +296,19 @@ def _seed(text):
 DEMO_OUT, QUICK_OUT = "reports/demo", "reports/demo_quick"
 CONFIG_HELP = "a YAML file read over the committed defaults, grasp/configs/default.yaml " \
     "(default: none, the defaults alone)"
+
+
+def _add_workers(parser, section):
+    parser.add_argument("--workers", type=_count(0), default=None, metavar="N",
+                        help="processes, 0 = one per core; results do not depend on it "
+                             f"(default: the config's {section}.workers, 0)")
+
+
+def _refuse_to_replace(out, existing, what, instead):
+    """A folder that holds `what` is not replaced unasked: one line naming its files."""
+    if existing:
+        names = ", ".join(f.name for f in existing[:3]) + (", ..." if len(existing) > 3 else "")
+        raise UsageError(f"--out {out} already holds {what} ({names}): {instead}")
 
 
 def make_parser():
@@ -356,9 +364,7 @@ def make_parser():
     train.add_argument("--episodes", type=_count(0), default=None, metavar="N",
                        help="train to N episodes in all, recorded in DIR/config.yaml "
                             "(default: the config's learner.episodes)")
-    train.add_argument("--workers", type=_count(0), default=None, metavar="N",
-                       help="processes, 0 = one per core; results do not depend on it "
-                            "(default: the config's learner.workers, 0)")
+    _add_workers(train, "learner")
     train.set_defaults(run=_train)
 
     evaluation = sub.add_parser(
@@ -395,9 +401,7 @@ def make_parser():
                             help="static: the object at rest on the table; moving: it starts "
                                  "8 cm away and slides toward the hand at 0.1-0.3 m/s "
                                  "(default: %(default)s)")
-    evaluation.add_argument("--workers", type=_count(0), default=None, metavar="N",
-                            help="processes, 0 = one per core; results do not depend on it "
-                                 "(default: the config's evaluation.workers, 0)")
+    _add_workers(evaluation, "evaluation")
     evaluation.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
     evaluation.set_defaults(run=_eval)
 
