@@ -85,9 +85,16 @@ def _object_of(config, flag=None):
     return source
 
 
-def _processes(workers):
-    """The --workers flag: None (the config's), 0 (one per core) or a count."""
-    return (os.cpu_count() or 1) if workers == 0 else workers
+def _apply_parallel(args, config):
+    """--backend and --address over the config's parallel section, checked."""
+    if args.backend is not None:
+        config.parallel.backend = args.backend
+    if args.address is not None:
+        config.parallel.address = args.address
+    if config.parallel.address and config.parallel.backend != "ray":
+        raise UsageError(f"--address {config.parallel.address} joins a Ray cluster: it goes "
+                         f"with --backend ray (the backend is {config.parallel.backend})")
+    return validate(config)
 
 
 def _run_to_resume(args):
@@ -132,7 +139,7 @@ def _train(args):
             raise UsageError(f"--episodes {args.episodes}: the run in {out} has done "
                              f"{done.episodes} episodes already; going on needs more")
         L.episodes = args.episodes
-    validate(config)
+    _apply_parallel(args, config)
     _object_of(config)  # a user's mistake stops here, not in a worker
     if done is not None and done.episodes >= L.episodes and (
             done.value_iteration_done or L.value_iteration_depth == 0):
@@ -145,7 +152,7 @@ def _train(args):
             f"value iteration depth {L.value_iteration_depth} from {len(L.initiation_set)} "
             f"starts, then {L.episodes} episodes")
     print(f"training on {config.scene.object}: {plan}; writing {out}")
-    q = train(config, out, resume=done is not None, workers=_processes(args.workers))
+    q = train(config, out, resume=done is not None, workers=args.workers)
     print(f"wrote {out}/policy.npz ({len(q)} states) and {out}/episodes.jsonl")
     return 0
 
@@ -195,7 +202,7 @@ def _eval_objects(args, config, policy):
     print(f"{policy.name} on {len(sources)} objects, {args.condition}, "
           f"{_plural(args.trials, 'trial')} each, seed {args.seed}")
     results = evaluate_objects(config, sources, policy, args.trials, args.seed, args.condition,
-                               workers=_processes(args.workers))
+                               workers=args.workers)
     for result in results:
         write_atomically(out / f"{result['object']}.json", json.dumps(result, indent=1) + "\n")
     summary = [{k: v for k, v in r.items() if k != "per_trial"} for r in results]
@@ -212,20 +219,20 @@ def _eval(args):
     from grasp.evaluation import evaluate, make_policy
 
     if args.objects:
-        config = load_config(args.config)
+        config = _apply_parallel(args, load_config(args.config))
         return _eval_objects(args, config, make_policy(args.policy, config))
     if args.out or args.force:
         raise UsageError("--out and --force go with --objects; one object's results go to "
                          "--json FILE")
     if args.json:
         check_output_file(args.json, "--json")
-    config = load_config(args.config)
+    config = _apply_parallel(args, load_config(args.config))
     if args.object is not None:
         config.scene.object = args.object
     source = _object_of(config, "--object" if args.object is not None else None)
     policy = make_policy(args.policy, config)
     result = evaluate(config, source, policy, args.trials, args.seed, args.condition,
-                      workers=_processes(args.workers))
+                      workers=args.workers)
     print(f"{source.name} {args.condition}, {policy.name}: lift "
           f"{result['lift_success_rate']:.0%} (95% {result['lift_ci95'][0]:.0%}–"
           f"{result['lift_ci95'][1]:.0%}), shake {result['shake_success_rate']:.0%} (95% "
@@ -244,7 +251,13 @@ def _demo(args):
     if not args.force:
         _refuse_to_replace(out, run_files(out), "a demo run",
                            "replace it with --force, or give another --out")
-    run_demo(out, config_path=args.config, quick=args.quick)
+    def adjust(config):
+        if args.workers is not None:
+            config.learner.workers = config.evaluation.workers = args.workers
+        _apply_parallel(args, config)
+
+    adjust(load_config(args.config))  # a mistake in the flags stops here, before any work
+    run_demo(out, config_path=args.config, quick=args.quick, adjust=adjust)
     return 0
 
 
@@ -299,9 +312,22 @@ CONFIG_HELP = "a YAML file read over the committed defaults, grasp/configs/defau
 
 
 def _add_workers(parser, section):
+    """--workers, --backend and --address: where the jobs run; results do not depend on it."""
+    from grasp.workers import BACKENDS
+
     parser.add_argument("--workers", type=_count(0), default=None, metavar="N",
-                        help="processes, 0 = one per core; results do not depend on it "
-                             f"(default: the config's {section}.workers, 0)")
+                        help="worker processes (or Ray actors), 0 = one per core of this "
+                             "machine (of the Ray cluster); results do not depend on it "
+                             f"(default: the config's {section}, 0)")
+    parser.add_argument("--backend", choices=BACKENDS, default=None,
+                        help="processes: on this machine; ray: Ray actors, on this machine or "
+                             "a cluster (pip install -e '.[ray]') (default: the config's "
+                             "parallel.backend, processes)")
+    parser.add_argument("--address", default=None, metavar="ADDR",
+                        help="with --backend ray, the cluster to join: auto (the one this "
+                             "machine joined with ray start) or HOST:PORT (default: the "
+                             "config's parallel.address, empty: a Ray instance on this "
+                             "machine for the run)")
 
 
 def _refuse_to_replace(out, existing, what, instead):
@@ -364,7 +390,7 @@ def make_parser():
     train.add_argument("--episodes", type=_count(0), default=None, metavar="N",
                        help="train to N episodes in all, recorded in DIR/config.yaml "
                             "(default: the config's learner.episodes)")
-    _add_workers(train, "learner")
+    _add_workers(train, "learner.workers")
     train.set_defaults(run=_train)
 
     evaluation = sub.add_parser(
@@ -401,7 +427,7 @@ def make_parser():
                             help="static: the object at rest on the table; moving: it starts "
                                  "8 cm away and slides toward the hand at 0.1-0.3 m/s "
                                  "(default: %(default)s)")
-    _add_workers(evaluation, "evaluation")
+    _add_workers(evaluation, "evaluation.workers")
     evaluation.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
     evaluation.set_defaults(run=_eval)
 
@@ -424,6 +450,7 @@ def make_parser():
     demo.add_argument("--config", default=None, metavar="FILE",
                       help="a YAML file read over the committed defaults (sections learner, "
                            "demo, ...; default: none)")
+    _add_workers(demo, "learner.workers and evaluation.workers")
     demo.set_defaults(run=_demo)
 
     report = sub.add_parser("report", help="rebuild the HTML report of a run directory",

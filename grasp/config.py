@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from grasp import hand
@@ -178,7 +178,7 @@ class LearnerConfig:
     # Episodes of one round act on the same snapshot of Q, in parallel; their updates are then
     # applied in episode order, so the result does not depend on the number of workers.
     episodes_per_round: int = 4
-    workers: int = 0  # processes; 0 means one per CPU core
+    workers: int = 0  # worker processes or Ray actors (parallel); 0: one per CPU
     checkpoint_every: int = 10
     seed: int = 0
     # At the start and at every checkpoint the frozen greedy policy is tried on this many
@@ -229,7 +229,7 @@ class EvaluationConfig:
     # gone twice that far); then it slides free.
     moving_start_distance_m: float = 0.08
     moving_speed_m_per_s: list[float] = field(default_factory=lambda: [0.1, 0.3])
-    # Trials run in this many processes (0: one per CPU core); results do not depend on it.
+    # Trials run on this many workers (parallel; 0: one per CPU); results do not depend on it.
     workers: int = 0
 
 
@@ -253,6 +253,21 @@ class DemoConfig:
 
 
 @dataclass
+class ParallelConfig:
+    """Where training's episodes and trees and evaluation's trials run (grasp/workers.py)."""
+
+    # "processes": worker processes on this machine; "ray": Ray actors, on this machine or a
+    # cluster (pip install -e '.[ray]'). Results do not depend on it.
+    backend: str = "processes"
+    # Ray only: empty starts a Ray instance on this machine for the run; "auto" joins the
+    # cluster this machine is part of (`ray start`); HOST:PORT joins the head at that address.
+    address: str = ""
+    # A job whose worker dies is run again on a new worker this many times before the run
+    # stops (at its last checkpoint).
+    retries: int = 1
+
+
+@dataclass
 class GraspConfig:
     plant: MultibodyPlantConfig = field(default_factory=_default_plant)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -261,6 +276,7 @@ class GraspConfig:
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
+    parallel: ParallelConfig = field(default_factory=ParallelConfig)
     # The learner chooses one basis action per decision step; rewards and quality are
     # evaluated at the same rate.
     decision_period_s: float = 0.1
@@ -326,6 +342,7 @@ def validate(config: GraspConfig) -> GraspConfig:
     _validate_learner(config)
     _validate_evaluation(config.evaluation)
     _validate_demo(config.demo)
+    _validate_parallel(config.parallel)
     if config.learner.validation_trials > 0 and config.learner.validation_seed == config.demo.seed:
         raise ConfigError(f"learner.validation_seed must differ from demo.seed (both "
                           f"{config.demo.seed}): the validation set is never the test's")
@@ -424,6 +441,25 @@ def _validate_evaluation(e: EvaluationConfig):
         raise ConfigError(f"evaluation.workers must be at least 0, got {e.workers}")
 
 
+def _validate_parallel(p: ParallelConfig):
+    from grasp.workers import BACKENDS
+
+    if p.backend not in BACKENDS:
+        raise ConfigError(f"parallel.backend must be one of {', '.join(BACKENDS)}, got "
+                          f"{p.backend!r}")
+    if p.address and p.backend != "ray":
+        raise ConfigError(f"parallel.address {p.address!r} is for the ray backend; "
+                          f"parallel.backend is {p.backend!r}")
+    if p.retries < 0:
+        raise ConfigError(f"parallel.retries must be at least 0, got {p.retries}")
+    if p.backend == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise ConfigError("parallel.backend ray needs Ray, which is not installed: "
+                              "pip install -e '.[ray]'")
+
+
 def _validate_demo(d: DemoConfig):
     for name in ("trials", "moving_trials"):
         if getattr(d, name) < 1:
@@ -442,6 +478,15 @@ def _validate_demo(d: DemoConfig):
 def check_seed(name, seed):
     if not 0 <= seed <= SEED_MAX:
         raise ConfigError(f"{name} must be an integer from 0 to {SEED_MAX}, got {seed}")
+
+
+def config_to_yaml(config: GraspConfig) -> str:
+    return yaml_dump_typed(config)
+
+
+def config_from_yaml(text: str) -> GraspConfig:
+    """The config `config_to_yaml` wrote (how a config travels to a worker), validated."""
+    return validate(yaml_load_typed(schema=GraspConfig, data=text, defaults=GraspConfig()))
 
 
 def load_config(path=None) -> GraspConfig:

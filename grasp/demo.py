@@ -33,8 +33,8 @@ from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
 from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, deepest_penetration_m,
-                              evaluate, evaluate_objects, rules_policy, run_trial, trial_draws,
-                              trial_seed)
+                              evaluate, evaluate_objects, evaluation_pool, rules_policy,
+                              run_trial, trial_draws, trial_seed)
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
@@ -109,12 +109,16 @@ def trials_for(policy, condition, demo):
     return demo.moving_trials
 
 
-def run_demo(out_dir, config_path=None, quick=False, out=print):
+def run_demo(out_dir, config_path=None, quick=False, out=print, adjust=None):
+    """The demo into out_dir; `adjust(config)`, when given, changes the loaded config (the
+    command line's --workers and --backend) and validates it."""
     started = time.perf_counter()
     out_dir = Path(out_dir)
     config = load_config(config_path)
     if quick:
         make_quick(config)
+    if adjust is not None:
+        adjust(config)
     demo = config.demo
     for field, name in (("demo.train_object", demo.train_object),
                         *(("demo.objects", name) for name in demo.objects)):
@@ -153,39 +157,11 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
     out(f"[3/5] evaluating {', '.join(POLICIES)} on {', '.join(demo.objects)} "
         f"({', '.join(demo.conditions)}), seed {demo.seed}")
     t0 = time.perf_counter()
-    evaluations = []
     (out_dir / "eval").mkdir(parents=True, exist_ok=True)
-    for name in demo.objects:
-        config.scene.object = name
-        source = resolve_object(name)
-        for condition in demo.conditions:
-            for policy_name in POLICIES:
-                trials = trials_for(policy_name, condition, demo)
-                result = evaluate(config, source, policies[policy_name], trials, demo.seed,
-                                  condition, out=lambda line: None)
-                write_atomically(eval_path(out_dir, policy_name, name, condition),
-                                 json.dumps(result, indent=1) + "\n")
-                evaluations.append(result)
-                out(f"  {name:7s} {condition:7s} {policy_name:13s} lift "
-                    f"{result['lift_success_rate']:4.0%}  shake "
-                    f"{result['shake_success_rate']:4.0%}  ({trials} trial"
-                    f"{'' if trials == 1 else 's'}, "
-                    f"{time.perf_counter() - t0:.0f} s)")
-    test_set_results = []
-    if test_set:
-        out(f"  the test set ({len(test_set)} objects never trained on), learned and scripted, "
-            f"{demo.test_set_trials} trial{'' if demo.test_set_trials == 1 else 's'} each at "
-            "rest")
-        for policy_name in ("learned", "scripted"):
-            for result in evaluate_objects(config, test_set, policies[policy_name],
-                                           demo.test_set_trials, demo.seed,
-                                           out=lambda line: out(f"  {policy_name:9s}{line}")):
-                write_atomically(out_dir / "eval" / "test_set" /
-                                 f"{policy_name}_{result['object']}.json",
-                                 json.dumps(result, indent=1) + "\n")
-                test_set_results.append(dict(
-                    {k: v for k, v in result.items() if k != "per_trial"},
-                    deepest_penetration_m=deepest_penetration_m(result)))
+    # One pool for every evaluation: each worker builds an object's diagram once.
+    with evaluation_pool(config, most=max(demo.trials, demo.test_set_trials)) as pool:
+        evaluations, test_set_results = _evaluate_all(config, demo, policies, test_set,
+                                                      out_dir, pool, t0, out)
     timing["evaluation_s"] = time.perf_counter() - t0
     comparisons = compare(evaluations)
 
@@ -230,6 +206,45 @@ def run_demo(out_dir, config_path=None, quick=False, out=print):
     out(f"wrote {page}, {out_dir / RunFiles().policy} and {out_dir / ALONE_FILES.policy} in "
         f"{time.perf_counter() - started:.0f} s")
     return summary
+
+
+def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
+    """Every policy on every object and condition, then the test set: the results, written
+    to out_dir/eval as they come."""
+    evaluations = []
+    for name in demo.objects:
+        config.scene.object = name
+        source = resolve_object(name)
+        for condition in demo.conditions:
+            for policy_name in POLICIES:
+                trials = trials_for(policy_name, condition, demo)
+                result = evaluate(config, source, policies[policy_name], trials, demo.seed,
+                                  condition, out=lambda line: None, pool=pool)
+                write_atomically(eval_path(out_dir, policy_name, name, condition),
+                                 json.dumps(result, indent=1) + "\n")
+                evaluations.append(result)
+                out(f"  {name:7s} {condition:7s} {policy_name:13s} lift "
+                    f"{result['lift_success_rate']:4.0%}  shake "
+                    f"{result['shake_success_rate']:4.0%}  ({trials} trial"
+                    f"{'' if trials == 1 else 's'}, "
+                    f"{time.perf_counter() - t0:.0f} s)")
+    test_set_results = []
+    if test_set:
+        out(f"  the test set ({len(test_set)} objects never trained on), learned and scripted, "
+            f"{demo.test_set_trials} trial{'' if demo.test_set_trials == 1 else 's'} each at "
+            "rest")
+        for policy_name in ("learned", "scripted"):
+            for result in evaluate_objects(config, test_set, policies[policy_name],
+                                           demo.test_set_trials, demo.seed,
+                                           out=lambda line: out(f"  {policy_name:9s}{line}"),
+                                           pool=pool):
+                write_atomically(out_dir / "eval" / "test_set" /
+                                 f"{policy_name}_{result['object']}.json",
+                                 json.dumps(result, indent=1) + "\n")
+                test_set_results.append(dict(
+                    {k: v for k, v in result.items() if k != "per_trial"},
+                    deepest_penetration_m=deepest_penetration_m(result)))
+    return evaluations, test_set_results
 
 
 def describe_training(config):

@@ -397,28 +397,54 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
 
 
 # --- evaluating a policy over seeded trials, in parallel when asked ------------------------
-_EVAL = {}
+class EvaluationWorld:
+    """A worker's world for trials (grasp.workers): one diagram and simulator per object,
+    each built the first time a trial needs it, then reused for every policy and trial."""
+
+    def __init__(self, config_yaml: str):
+        from grasp.config import config_from_yaml
+
+        self.config = config_from_yaml(config_yaml)
+        self.diagrams = {}
+
+    def trial_job(self, job):
+        from grasp.diagram import make_grasp_diagram
+        from grasp.objects import source_on_this_machine
+        from pydrake.systems.analysis import Simulator
+
+        source, policy, trial, draw, seed, condition = job
+        if source not in self.diagrams:
+            grasp = make_grasp_diagram(self.config, source_on_this_machine(source))
+            self.diagrams[source] = (grasp, Simulator(grasp.diagram))
+        grasp, simulator = self.diagrams[source]
+        record = run_trial(grasp, simulator, policy, draw, self.config.evaluation, seed,
+                           condition)
+        record["trial"] = trial
+        return record
 
 
-def _init_eval_worker(config_yaml, source, policy):
-    from pydrake.common.yaml import yaml_load_typed
+def _evaluation_key(config) -> str:
+    """What a pool's worlds must share with an evaluation: its config, whatever its object."""
+    import copy
 
-    from grasp.config import GraspConfig, validate
-    from grasp.diagram import make_grasp_diagram
-    from pydrake.systems.analysis import Simulator
+    from grasp.config import config_to_yaml
 
-    config = validate(yaml_load_typed(schema=GraspConfig, data=config_yaml,
-                                      defaults=GraspConfig()))
-    grasp = make_grasp_diagram(config, source)
-    _EVAL.update(grasp=grasp, simulator=Simulator(grasp.diagram), policy=policy)
+    each = copy.deepcopy(config)
+    each.scene.object = ""
+    return config_to_yaml(each)
 
 
-def _trial_job(job):
-    trial, draw, seed, condition = job
-    record = run_trial(_EVAL["grasp"], _EVAL["simulator"], _EVAL["policy"], draw,
-                       _EVAL["grasp"].config.evaluation, seed, condition)
-    record["trial"] = trial
-    return record
+def evaluation_pool(config, workers=None, most=None):
+    """Workers for evaluations with `config` (on any of its objects, with any policy), to pass
+    to `evaluate` as `pool` when there are several: each builds an object's diagram once."""
+    from grasp.workers import open_pool
+
+    if workers is None:
+        workers = config.evaluation.workers
+    pool = open_pool(EvaluationWorld, (_evaluation_key(config),), workers, config.parallel,
+                     most=most)
+    pool.evaluation_key = _evaluation_key(config)
+    return pool
 
 
 def trial_draws(seed, trials, ranges):
@@ -446,58 +472,52 @@ def training_draw(seed, episode, ranges) -> TrialDraw:
 
 
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
-             out=print):
+             out=print, pool=None):
     """Success rates with Wilson intervals and the per-trial records. Trial k's draws and
-    seed depend only on (seed, k): the result is the same with any number of workers."""
-    import os
+    seed depend only on (seed, k): the result is the same with any number of workers and on
+    any backend. `pool` (from `evaluation_pool(config)`) runs the trials; without one, this
+    evaluation opens its own."""
+    import contextlib
 
-    from pydrake.common.yaml import yaml_dump_typed
+    from grasp.objects import portable_source
 
     ranges = config.evaluation
     check_condition(condition)
-    jobs = [(k, draw, trial_seed(seed, k), condition)
+    if pool is not None and getattr(pool, "evaluation_key", None) != _evaluation_key(config):
+        raise ValueError("evaluate: the pool was opened for another config")
+    traveling = portable_source(source)
+    jobs = [(traveling, policy, k, draw, trial_seed(seed, k), condition)
             for k, draw in enumerate(trial_draws(seed, trials, ranges))]
-    if workers is None:
-        workers = ranges.workers or os.cpu_count() or 1
-    workers = max(1, min(workers, trials))
-    args = (yaml_dump_typed(config), source, policy)
     records = []
-
-    def report(record):
-        records.append(record)
-        note = f" ({record['error']})" if record["error"] else ""
-        out(f"  {source.name} {condition} {policy.name}: trial {record['trial']} "
-            f"({len(records)} of {trials}) lift "
-            f"{'ok' if record['lift_success'] else 'no'}, shake "
-            f"{'ok' if record['shake_success'] else 'no'}{note}")
-
-    if workers == 1:
-        _init_eval_worker(*args)
-        for job in jobs:
-            report(_trial_job(job))
-    else:
-        from grasp.training import process_pool, results_in_pool
-
-        with process_pool(workers, _init_eval_worker, args) as pool:
-            for record in results_in_pool(pool, _trial_job, jobs):
-                report(record)
+    with contextlib.nullcontext(pool) if pool is not None else evaluation_pool(config, workers,
+                                                                     most=trials) as running:
+        for record in running.map("trial_job", jobs):
+            records.append(record)
+            note = f" ({record['error']})" if record["error"] else ""
+            out(f"  {source.name} {condition} {policy.name}: trial {record['trial']} "
+                f"({len(records)} of {trials}) lift "
+                f"{'ok' if record['lift_success'] else 'no'}, shake "
+                f"{'ok' if record['shake_success'] else 'no'}{note}")
     return summarize(records, source.name, policy.name, condition, seed, ranges)
 
 
 def evaluate_objects(config, sources, policy, trials, seed, condition="static", workers=None,
-                     out=print):
-    """The same trials (trial k: the same draw and seed) on each object in turn; the results
-    in order, each as `evaluate` gives it, with its deepest penetration."""
+                     out=print, pool=None):
+    """The same trials (trial k: the same draw and seed) on each object in turn, on one pool;
+    the results in order, each as `evaluate` gives it, with its deepest penetration."""
+    import contextlib
     import copy
 
     results = []
-    for source in sources:
-        each = copy.deepcopy(config)
-        each.scene.object = source.path or source.name
-        result = evaluate(each, source, policy, trials, seed, condition, workers,
-                          out=lambda line: None)
-        results.append(result)
-        out(f"  {summary_row(result)}")
+    with contextlib.nullcontext(pool) if pool is not None else evaluation_pool(
+            config, workers, most=trials) as running:
+        for source in sources:
+            each = copy.deepcopy(config)
+            each.scene.object = source.path or source.name
+            result = evaluate(each, source, policy, trials, seed, condition,
+                              out=lambda line: None, pool=running)
+            results.append(result)
+            out(f"  {summary_row(result)}")
     return results
 
 

@@ -25,6 +25,7 @@ from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, CoulombFrictio
 from pydrake.multibody.tree import RotationalInertia
 from pydrake.systems.framework import DiagramBuilder
 
+from grasp.atomic import atomic_output
 from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -55,6 +56,9 @@ class ObjectSource:
     path: str = ""
     # The collision geometries of a user's model that take the project's contact defaults.
     contact_defaults: tuple = ()
+    # A user's model as it travels to another machine: (name, bytes) of the SDF file and of
+    # the files it names by relative URI (meshes), set by `portable_source`.
+    files: tuple = ()
 
     def add_to(self, parser: Parser):
         add_package(parser)
@@ -89,6 +93,43 @@ def resolve_object(name_or_path: str) -> ObjectSource:
         raise ObjectModelError(f"{path}: no such SDF file")
     source = ObjectSource(name=path.stem, path=str(path.resolve()))
     return check_object(source)
+
+
+_URI = re.compile(r"<uri>\s*([^<\s]+)\s*</uri>")
+
+
+def portable_source(source: ObjectSource) -> ObjectSource:
+    """The source with its model's files inside it, for a worker on another machine, where
+    the path may not exist: the SDF and every file it names by a relative URI. A shipped
+    object travels by its package URL (the package is installed on every worker)."""
+    if not source.path or source.files:
+        return source
+    sdf = Path(source.path)
+    files = [(sdf.name, sdf.read_bytes())]
+    for uri in _URI.findall(sdf.read_text(errors="replace")):
+        if "://" not in uri and (sdf.parent / uri).is_file():
+            files.append((uri, (sdf.parent / uri).read_bytes()))
+    return replace(source, files=tuple(files))
+
+
+def source_on_this_machine(source: ObjectSource) -> ObjectSource:
+    """A portable source's files written to a folder of this machine named by their content
+    (written once, shared by the runs that use them); other sources as they are."""
+    if not source.files:
+        return source
+    import hashlib
+    import tempfile
+
+    digest = hashlib.sha256()
+    for name, data in source.files:
+        digest.update(name.encode() + b"\0" + data)
+    folder = Path(tempfile.gettempdir()) / f"grasp-object-{digest.hexdigest()[:16]}"
+    for name, data in source.files:
+        target = folder / name
+        if not target.is_file() or target.read_bytes() != data:
+            with atomic_output(target) as f:  # workers on one machine may write it at once
+                f.write(data)
+    return replace(source, path=str(folder / source.files[0][0]), files=())
 
 
 def resolve_objects(names) -> list:

@@ -15,30 +15,28 @@ values; with that reading no parallel run could match the serial one.)
 
 import copy
 import json
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import InitializeParams, Simulator
 
 from grasp.actions import ACTION_NAMES
 from grasp.atomic import write_atomically
-from grasp.config import GraspConfig, load_config, validate
+from grasp.config import (GraspConfig, config_from_yaml, config_to_yaml, load_config,
+                          validate)
 from grasp.diagram import make_grasp_diagram
 from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, run_trial,
                               summarize, training_draw, trial_draws, trial_seed, trial_start)
 from grasp.learner import LearnerSystem, LearningSettings
-from grasp.objects import resolve_object
+from grasp.objects import ObjectSource, portable_source, resolve_object, source_on_this_machine
 from grasp.qfunction import QFunction
 from grasp.reward import RQ, TERM_NAMES
 from grasp.state import STATE_NAMES, object_motion
 from grasp.strategy import rules_from_config
+from grasp.workers import WorkerDied, open_pool
 
 
 
@@ -117,13 +115,13 @@ def _first_line(error: Exception) -> str:
 class TrainingWorld:
     """The diagrams one process trains with: one driven by the learner, one by fixed actions."""
 
-    def __init__(self, config: GraspConfig):
+    def __init__(self, config: GraspConfig, source: ObjectSource = None):
         if config.learner.time_step_s > 0:
             config = copy.deepcopy(config)
             config.plant.time_step = config.learner.time_step_s
             validate(config)
         self.config = config
-        source = resolve_object(config.scene.object)
+        source = source or resolve_object(config.scene.object)
         self.learner = LearnerSystem(make_qfunction(config), config.decision_period_s,
                                      learning_settings(config, config.learner.seed))
         self.learner.recording = True
@@ -269,6 +267,23 @@ class TrainingWorld:
         expand(context.Clone(), 0, depth)
         return samples
 
+    # The jobs a pool runs (grasp.workers): each takes one picklable tuple.
+    def episode_job(self, job):
+        q, index, seed, start = job
+        # Every episode of a round acts on its own copy of the round's snapshot, in this
+        # process as in a worker (where the job arrives pickled).
+        return self.run_episode(copy.deepcopy(q), index, seed, start)
+
+    def value_iteration_job(self, job):
+        q, start, depth = job
+        return self.value_iteration(q, start, depth)
+
+    def validation_job(self, job):
+        q, trial, draw, seed = job
+        record = run_trial(self.fixed, self.fixed_simulator, GreedyPolicy(q), draw,
+                           self.config.evaluation, seed)
+        return dict(record, trial=trial)
+
 
 def apply_episode(q: QFunction, result: EpisodeResult, settings: LearningSettings,
                   replay_backward=False, trace_decay=0.0):
@@ -323,75 +338,21 @@ def apply_value_iteration(q: QFunction, samples):
         q.assign(index, action, value)
 
 
-# --- processes ----------------------------------------------------------------------------
-_WORLD = None
+# --- workers ------------------------------------------------------------------------------
+def training_world(config_yaml: str, source) -> "TrainingWorld":
+    """A worker's world (grasp.workers): the config travels as YAML text, the object as a
+    portable source."""
+    return TrainingWorld(config_from_yaml(config_yaml), source_on_this_machine(source))
 
 
-def _init_worker(config_yaml):
-    global _WORLD
-    config = validate(yaml_load_typed(schema=GraspConfig, data=config_yaml,
-                                      defaults=GraspConfig()))
-    _WORLD = TrainingWorld(config)
-
-
-def _episode_job(job):
-    q, index, seed, start = job
-    # Every episode of a round acts on its own copy of the round's snapshot, in this process
-    # as in a worker (where the job arrives pickled).
-    return _WORLD.run_episode(copy.deepcopy(q), index, seed, start)
-
-
-def _value_iteration_job(job):
-    q, start, depth = job
-    return _WORLD.value_iteration(q, start, depth)
-
-
-def _validation_job(job):
-    q, trial, draw, seed = job
-    record = run_trial(_WORLD.fixed, _WORLD.fixed_simulator, GreedyPolicy(q), draw,
-                       _WORLD.config.evaluation, seed)
-    return dict(record, trial=trial)
-
-
-class WorkerDied(RuntimeError):
-    """A worker process ended without returning its job (killed, out of memory, crashed)."""
-
-
-def process_pool(workers, initializer, initargs):
-    """A pool that reports a worker's death (BrokenProcessPool) instead of waiting for it.
-    fork: workers start at once and a user's script needs no __main__ guard."""
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method),
-                               initializer=initializer, initargs=initargs)
-
-
-def results_in_pool(pool, function, jobs):
-    """Results in job order, each as it arrives; a dead worker raises WorkerDied at once."""
-    try:
-        yield from pool.map(function, jobs)
-    except BrokenProcessPool as e:
-        raise WorkerDied(f"a worker process died ({e})") from None
-
-
-class Runner:
-    """Runs jobs in this process (one worker) or in a pool of processes, in order."""
-
-    def __init__(self, config: GraspConfig, workers: int):
-        self.workers = workers
-        if workers <= 1:
-            _init_worker(yaml_dump_typed(config))
-            self.pool = None
-        else:
-            self.pool = process_pool(workers, _init_worker, (yaml_dump_typed(config),))
-
-    def map(self, function, jobs):
-        if self.pool is None:
-            return [function(job) for job in jobs]
-        return list(results_in_pool(self.pool, function, jobs))
-
-    def close(self):
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+def training_pool(config: GraspConfig, workers: int):
+    """Workers for a training run; never more than a round, a tree set or a validation has
+    jobs."""
+    L = config.learner
+    source = portable_source(resolve_object(config.scene.object))
+    return open_pool(training_world, (config_to_yaml(config), source), workers,
+                     config.parallel,
+                     most=max(1, L.episodes_per_round, len(L.initiation_set), L.validation_trials))
 
 
 # --- the training run ---------------------------------------------------------------------
@@ -429,7 +390,7 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
     policy_path, log_path = out / files.policy, out / files.log
     L = config.learner
     if workers is None:
-        workers = L.workers or os.cpu_count() or 1
+        workers = L.workers
     settings = learning_settings(config, L.seed)
     if resume:
         q = QFunction.load(policy_path, expect_state_names=STATE_NAMES,
@@ -437,8 +398,8 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
         progress_done = _progress_of(q)
         # The config goes on as given (a resume may ask for more episodes): the run's files
         # say what it was trained with.
-        write_atomically(out / files.config, yaml_dump_typed(config))
-        q.metadata["config_yaml"] = yaml_dump_typed(config)
+        write_atomically(out / files.config, config_to_yaml(config))
+        q.metadata["config_yaml"] = config_to_yaml(config)
         _truncate_log(log_path, progress_done.episodes)
         _truncate_log(out / files.validation, progress_done.episodes + 1, key="episodes")
     else:
@@ -446,23 +407,20 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
         # A run starts over: nothing of an earlier one in DIR may pass for its checkpoint.
         for stale in (policy_path, out / files.validation):
             stale.unlink(missing_ok=True)
-        write_atomically(out / files.config, yaml_dump_typed(config))
+        write_atomically(out / files.config, config_to_yaml(config))
         q = make_qfunction(config)
-        q.metadata["config_yaml"] = yaml_dump_typed(config)
+        q.metadata["config_yaml"] = config_to_yaml(config)
         progress_done = _Progress()
         write_atomically(log_path, "")
         if L.validation_trials > 0:
             write_atomically(out / files.validation, "")
-    runner = Runner(config, min(workers, max(1, L.episodes_per_round, len(L.initiation_set),
-                                             L.validation_trials)))
     try:
-        _train_rounds(config, q, runner, out, files, settings, progress_done, progress,
-                      stop_after_episodes)
+        with training_pool(config, workers) as pool:
+            _train_rounds(config, q, pool, out, files, settings, progress_done, progress,
+                          stop_after_episodes)
     except WorkerDied as e:
         raise WorkerDied(f"{e}; the run stopped at its last checkpoint, {policy_path}: go on "
                          f"with grasp train --resume {out}") from None
-    finally:
-        runner.close()
     return q
 
 
@@ -476,7 +434,7 @@ class _Progress:
     wall_s: float = 0.0  # training's own wall time, validation not included
 
 
-def _train_rounds(config, q, runner, out, files, settings, done, progress,
+def _train_rounds(config, q, pool, out, files, settings, done, progress,
                   stop_after_episodes):
     L = config.learner
     policy_path, log_path = out / files.policy, out / files.log
@@ -487,7 +445,7 @@ def _train_rounds(config, q, runner, out, files, settings, done, progress,
 
     if not done.value_iteration_done and L.value_iteration_depth > 0:
         jobs = [(q, k, L.value_iteration_depth) for k in range(len(L.initiation_set))]
-        for samples in runner.map(_value_iteration_job, jobs):
+        for samples in pool.map("value_iteration_job", jobs):
             apply_value_iteration(q, samples)
         done.value_iteration_done = True
         done.wall_s = elapsed()
@@ -495,7 +453,7 @@ def _train_rounds(config, q, runner, out, files, settings, done, progress,
         progress(f"value iteration: depth {L.value_iteration_depth} from "
                  f"{len(L.initiation_set)} starts, {len(q)} states stored, {elapsed():.1f} s")
     if done.episodes == 0 and L.validation_trials > 0 and not _validated(out / files.validation):
-        started += _validate(config, q, runner, out / files.validation, done, progress)
+        started += _validate(config, q, pool, out / files.validation, done, progress)
     total = L.episodes if stop_after_episodes is None else min(L.episodes,
                                                                stop_after_episodes)
     first_episode, wall_at_first = done.episodes, done.wall_s
@@ -503,7 +461,7 @@ def _train_rounds(config, q, runner, out, files, settings, done, progress,
         count = min(L.episodes_per_round, total - done.episodes)
         jobs = [(q, e, trial_seed(L.seed, e), e % len(L.initiation_set))
                 for e in range(done.episodes, done.episodes + count)]
-        results = runner.map(_episode_job, jobs)
+        results = pool.map("episode_job", jobs)
         with open(log_path, "a", encoding="utf-8") as log:
             for result in results:
                 if result.error is None:
@@ -522,7 +480,7 @@ def _train_rounds(config, q, runner, out, files, settings, done, progress,
                 or done.episodes == total:
             _checkpoint(q, policy_path, done)
             if L.validation_trials > 0:
-                started += _validate(config, q, runner, out / files.validation, done,
+                started += _validate(config, q, pool, out / files.validation, done,
                                      progress)
         left = (total - done.episodes) * (done.wall_s - wall_at_first) \
             / max(1, done.episodes - first_episode)
@@ -537,14 +495,14 @@ def validation_draws(config):
     return trial_draws(L.validation_seed, L.validation_trials, config.evaluation)
 
 
-def _validate(config, q, runner, path, done, progress) -> float:
+def _validate(config, q, pool, path, done, progress) -> float:
     """Evaluates the frozen greedy policy on the validation set; appends a line to `path`.
     Returns the wall time it took (not counted as training's)."""
     began = time.perf_counter()
     L = config.learner
     draws = validation_draws(config)
     jobs = [(q, k, draw, trial_seed(L.validation_seed, k)) for k, draw in enumerate(draws)]
-    result = summarize(runner.map(_validation_job, jobs), config.scene.object, "validation",
+    result = summarize(list(pool.map("validation_job", jobs)), config.scene.object, "validation",
                        "static", L.validation_seed, config.evaluation)
     line = {"episodes": done.episodes, "training_wall_s": round(done.wall_s, 2),
             "trials": result["trials"], "seed": L.validation_seed,

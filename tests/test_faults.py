@@ -70,15 +70,15 @@ def test_a_failing_episode_is_logged_and_training_goes_on(tmp_path, monkeypatch)
     assert QFunction.load(tmp_path / "policy.npz").metadata["training"]["episodes_done"] == 4
 
 
-def _dies_at_episode_2(job):
+def _dies_at_episode_2(world, job):
     q, index, seed, start = job
     if index == 2:
         os._exit(1)  # the worker vanishes, as under the OOM killer
-    return training._WORLD.run_episode(q, index, seed, start)
+    return world.run_episode(q, index, seed, start)
 
 
 def test_a_dead_worker_is_reported_and_the_run_does_not_hang(tmp_path, monkeypatch):
-    monkeypatch.setattr(training, "_episode_job", _dies_at_episode_2)
+    monkeypatch.setattr(training.TrainingWorld, "episode_job", _dies_at_episode_2)
     began = time.perf_counter()
     with pytest.raises(training.WorkerDied, match="--resume"):
         training.train(small_config(episodes=6), tmp_path, workers=2,
