@@ -192,8 +192,10 @@ def bench_learner(out=print, episodes=32):
                            workers=2, progress=quiet)
         parallel_s = time.perf_counter() - start
         identical = bool(np.array_equal(q.values, q_parallel.values))
-        decisions = sum(json.loads(line)["length"]
-                        for line in open(f"{folder}/serial/episodes.jsonl"))
+        log = [json.loads(line) for line in open(f"{folder}/serial/episodes.jsonl")]
+        decisions = sum(record["length"] for record in log)
+        backends = bench_backends(episodes, folder, serial_s, q, out)
+    cluster = bench_cluster_model(q, [record["wall_s"] for record in log], out)
     # States are stored in the order episodes visit them: the last fifth (later episodes)
     # are the queries, the rest make the table.
     split = int(0.8 * len(q))
@@ -201,7 +203,8 @@ def bench_learner(out=print, episodes=32):
     rng = np.random.default_rng(0)
     report = {"decisions_per_s": decisions / serial_s, "parallel_speedup": serial_s / parallel_s,
               "parallel_identical_to_serial": identical, "training_states": len(q),
-              "table_training_states": len(real), "query_states": len(queries)}
+              "table_training_states": len(real), "query_states": len(queries),
+              "backends": backends, "cluster_model": cluster}
     scales = q.scales
     for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
         # Real training states; beyond those, copies of them jittered by a tenth of a scale
@@ -225,6 +228,130 @@ def bench_learner(out=print, episodes=32):
         f"copies make the tables, the {len(queries)} of later episodes are the queries; the "
         "paper: 2.9 ms at 10k)")
     return report
+
+
+def bench_backends(episodes, folder, serial_s, q_serial, out=print):
+    """The learner's training run on 1 and 2 Ray actors beside the local processes (when Ray
+    is installed), on a Ray instance started here (its start timed apart), and whether each
+    gives the serial Q."""
+    import importlib.util
+
+    from grasp.training import train
+
+    if importlib.util.find_spec("ray") is None:
+        out("backends: ray is not installed (pip install -e '.[ray]'): processes only")
+        return {}
+    import ray
+
+    quiet = lambda *a: None  # noqa: E731
+    start = time.perf_counter()
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    report = {"ray_start_s": time.perf_counter() - start}
+    try:
+        for workers in (1, 2):
+            config = _learner_config(episodes, 0.5, 1e-6)
+            config.parallel.backend = "ray"
+            start = time.perf_counter()
+            q = train(config, f"{folder}/ray{workers}", workers=workers, progress=quiet)
+            wall = time.perf_counter() - start
+            report[f"ray_{workers}_s"] = wall
+            report[f"ray_{workers}_speedup"] = serial_s / wall
+            report[f"ray_{workers}_identical_to_serial"] = bool(
+                np.array_equal(q.values, q_serial.values)
+                and np.array_equal(q.states, q_serial.states))
+    finally:
+        ray.shutdown()
+    out(f"backends: {episodes} episodes serially {serial_s:.1f} s; on Ray, 1 actor "
+        f"{report['ray_1_s']:.1f} s (x{report['ray_1_speedup']:.2f}), 2 actors "
+        f"{report['ray_2_s']:.1f} s (x{report['ray_2_speedup']:.2f}), each building its "
+        f"world first; the Ray instance took {report['ray_start_s']:.1f} s to start; the same "
+        f"Q as serial: {report['ray_1_identical_to_serial'] and report['ray_2_identical_to_serial']}")
+    return report
+
+
+def round_model(episode_s, merge_s, transfer_s, workers, round_size, rounds=400, seed=0):
+    """Training's rounds on `workers` workers, modelled: each round hands its `round_size`
+    episodes, in order, to whichever worker is free first (as grasp.workers does), each taking
+    a measured episode time (drawn from `episode_s`) plus `transfer_s` to ship its job, waits
+    for the last, then merges them one by one (`merge_s` each) while the workers wait (an
+    upper bound: the merge in fact begins as the first results arrive). Returns the wall
+    seconds per episode and the workers' utilisation (episode time over time available)."""
+    rng = np.random.default_rng(seed)
+    episode_s = np.asarray(episode_s, dtype=float)
+    total = 0.0
+    for _ in range(rounds):
+        free = np.zeros(workers)
+        for t in rng.choice(episode_s, size=round_size) + transfer_s:
+            free[np.argmin(free)] += t
+        total += free.max() + round_size * merge_s
+    per_episode = total / (rounds * round_size)
+    return per_episode, float(episode_s.mean()) / (workers * per_episode)
+
+
+# The model's network: a job carries a pickled snapshot of Q (grasp.training), here over a
+# 1 Gb/s link, plus a millisecond of scheduling.
+LINK_BYTES_PER_S = 125e6
+JOB_LATENCY_S = 1e-3
+MODEL_NODES = (8, 16, 32, 64)
+
+
+def bench_cluster_model(q, episode_s, out=print, sizes=(2_000, 10_000)):
+    """The round model for 8-64 single-core nodes, from this machine's measured episode
+    times, the measured merge time of an episode into Q and a job's size at 2k and 10k
+    stored states; and the round size it recommends (the smallest with utilisation >= 0.8)."""
+    import pickle
+
+    from grasp.training import TrainingWorld, apply_episode, learning_settings
+
+    config = _learner_config(4, 0.5, 1e-6)
+    world = TrainingWorld(config)
+    results = [world.run_episode(copy.deepcopy(q), e, e, e % len(config.learner.initiation_set))
+               for e in range(3)]
+    settings = learning_settings(config, 0)
+    report = {"episode_s_mean": float(np.mean(episode_s)), "episodes_timed": len(episode_s)}
+    for size in sizes:
+        table = _table_like(q, size)
+        merges = []
+        for result in results:
+            each = copy.deepcopy(table)
+            start = time.perf_counter()
+            apply_episode(each, result, settings)
+            merges.append(time.perf_counter() - start)
+        job_bytes = len(pickle.dumps(table))
+        transfer = job_bytes / LINK_BYTES_PER_S + JOB_LATENCY_S
+        label = f"{size // 1000}k"
+        rows = {}
+        for nodes in MODEL_NODES:
+            for factor in (1, 2, 4):
+                per_episode, use = round_model(episode_s, float(np.median(merges)), transfer,
+                                               nodes, factor * nodes)
+                rows[f"{nodes}x{factor * nodes}"] = {"episodes_per_hour": 3600 / per_episode,
+                                                      "utilisation": use}
+        recommended = {nodes: next((f * nodes for f in (1, 2, 4)
+                                    if rows[f"{nodes}x{f * nodes}"]["utilisation"] >= 0.8),
+                                   4 * nodes) for nodes in MODEL_NODES}
+        report[label] = {"merge_s": float(np.median(merges)), "job_bytes": job_bytes,
+                         "rounds": rows, "recommended_round": recommended}
+        out(f"cluster model at {size:,} states (episode {report['episode_s_mean']:.2f} s mean, "
+            f"merge {1000 * report[label]['merge_s']:.1f} ms, job {job_bytes / 1e6:.2f} MB):")
+        for nodes in MODEL_NODES:
+            cells = "  ".join(
+                f"round {f * nodes:3d}: {rows[f'{nodes}x{f * nodes}']['episodes_per_hour']:6,.0f}"
+                f"/h, {rows[f'{nodes}x{f * nodes}']['utilisation']:.0%}" for f in (1, 2, 4))
+            out(f"  {nodes:2d} nodes  {cells}  -> round {recommended[nodes]}")
+    return report
+
+
+def _table_like(q, size, seed=0):
+    """A copy of q grown to `size` states with jittered copies of its own (as the query
+    benchmark's tables are)."""
+    rng = np.random.default_rng(seed)
+    table = copy.deepcopy(q)
+    real = q.states
+    while len(table) < size:
+        state = real[rng.integers(len(real))]
+        table.add(state + 0.1 * q.scales * rng.normal(size=len(state)))
+    return table
 
 
 # Run in a fresh process, so that its peak resident memory is the run's alone.
