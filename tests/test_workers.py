@@ -205,28 +205,58 @@ def _alive(pid):
     return "\nState:\tZ" not in status  # a zombie has ended; only its exit is unread
 
 
+def _descendants(pid):
+    found, todo = [], [pid]
+    while todo:
+        for child in _children(todo.pop()):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def _command(pid):
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0].decode()
+    except (FileNotFoundError, ProcessLookupError):
+        return ""
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads /proc (Linux)")
-def test_workers_end_within_seconds_when_grasp_train_is_killed(tmp_path):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_workers_end_within_seconds_when_grasp_train_is_killed(backend, tmp_path):
     config = tmp_path / "small.yaml"
     config.write_text("learner:\n  episodes: 40\n  episodes_per_round: 2\n"
                       "  episode_time_s: 1.0\n  validation_trials: 0\n")
     child = subprocess.Popen([sys.executable, "-m", "grasp.cli", "train", "--config",
-                              str(config), "--out", str(tmp_path / "run"), "--workers", "2"],
+                              str(config), "--out", str(tmp_path / "run"), "--workers", "2",
+                              "--backend", backend],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def workers():  # local: the run's children; Ray: its actors, below Ray's own processes
+        if backend == "processes":
+            return _children(child.pid)
+        return [p for p in _descendants(child.pid) if _command(p).startswith("ray::_RayWorld")]
+
     try:
         deadline = time.time() + 300
-        while len(_children(child.pid)) < 2 and time.time() < deadline:
+        while len(workers()) < 2 and time.time() < deadline:
             time.sleep(0.2)
-        workers = _children(child.pid)
-        assert len(workers) == 2, "the run started its two workers"
+        started = workers()
+        assert len(started) == 2, "the run started its two workers"
         time.sleep(2)  # mid-run: the workers are building their worlds or running episodes
+        everything = _descendants(child.pid)
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait()
-    deadline = time.time() + 5
-    while any(_alive(p) for p in workers) and time.time() < deadline:
-        time.sleep(0.1)
-    assert not any(_alive(p) for p in workers), "workers outlived the killed run"
+    try:
+        deadline = time.time() + 10
+        while any(_alive(p) for p in started) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in started), "workers outlived the killed run"
+    finally:
+        for pid in everything:  # Ray's own agents may linger (see the README): not ours
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_the_round_model_against_rounds_worked_by_hand():
