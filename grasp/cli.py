@@ -18,7 +18,7 @@ from grasp.objects import ObjectModelError, contact_defaults_note, resolve_objec
 from grasp.qfunction import PolicyFileError
 from grasp.report import ReportError
 from grasp.simulate import SCRIPTED_GRASP, SequenceError, parse_action_sequence
-from grasp.training import WorkerDied
+from grasp.workers import ClusterError, WorkerDied
 
 
 class UsageError(ValueError):
@@ -26,7 +26,7 @@ class UsageError(ValueError):
 
 
 USER_ERRORS = (ConfigError, ObjectModelError, SequenceError, PolicyFileError, ReportError,
-               OutputPathError, UsageError)
+               OutputPathError, UsageError, ClusterError)
 
 
 def _simulate(args):

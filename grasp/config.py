@@ -447,6 +447,11 @@ def _validate_parallel(p: ParallelConfig):
     if p.backend not in BACKENDS:
         raise ConfigError(f"parallel.backend must be one of {', '.join(BACKENDS)}, got "
                           f"{p.backend!r}")
+    from grasp.workers import split_address
+
+    if p.address and p.address != "auto" and split_address(p.address) is None:
+        raise ConfigError(f"parallel.address must be auto, HOST:PORT or ray://HOST:PORT, got "
+                          f"{p.address!r}")
     if p.address and p.backend != "ray":
         raise ConfigError(f"parallel.address {p.address!r} is for the ray backend; "
                           f"parallel.backend is {p.backend!r}")
@@ -502,6 +507,12 @@ def _load_yaml(path: Path, defaults: GraspConfig) -> GraspConfig:
         raise ConfigError(f"{path}: is a folder; expected a YAML config file")
     if not path.is_file():
         raise ConfigError(f"{path}: no such config file")
+    try:
+        empty = yaml.safe_load(path.read_text()) is None
+    except yaml.YAMLError:
+        empty = False  # yaml_load_typed, below, names the error
+    if empty:
+        return defaults  # an empty file (or comments only) changes nothing
     try:
         return yaml_load_typed(schema=GraspConfig, filename=str(path), defaults=defaults)
     except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as e:

@@ -387,41 +387,44 @@ def train(config: GraspConfig, out_dir, *, resume=False, workers=None, progress=
     DIR/config.yaml and, when the learner validates, DIR/validation.jsonl (names: `files`).
     Returns the Q-function."""
     out = Path(out_dir)
-    policy_path, log_path = out / files.policy, out / files.log
+    policy_path = out / files.policy
     L = config.learner
-    if workers is None:
-        workers = L.workers
     settings = learning_settings(config, L.seed)
     if resume:
         q = QFunction.load(policy_path, expect_state_names=STATE_NAMES,
                            expect_action_names=ACTION_NAMES)
         progress_done = _progress_of(q)
-        # The config goes on as given (a resume may ask for more episodes): the run's files
-        # say what it was trained with.
-        write_atomically(out / files.config, config_to_yaml(config))
-        q.metadata["config_yaml"] = config_to_yaml(config)
-        _truncate_log(log_path, progress_done.episodes)
-        _truncate_log(out / files.validation, progress_done.episodes + 1, key="episodes")
+    else:
+        q, progress_done = make_qfunction(config), _Progress()
+    q.metadata["config_yaml"] = config_to_yaml(config)
+    # The workers first: a cluster that cannot be reached stops the run before it writes.
+    with training_pool(config, L.workers if workers is None else workers) as pool:
+        _prepare_run_files(config, out, files, progress_done if resume else None)
+        try:
+            _train_rounds(config, q, pool, out, files, settings, progress_done, progress,
+                          stop_after_episodes)
+        except WorkerDied as e:
+            raise WorkerDied(f"{e}; the run stopped at its last checkpoint, {policy_path}: go "
+                             f"on with grasp train --resume {out}") from None
+    return q
+
+
+def _prepare_run_files(config, out: Path, files: RunFiles, resumed: "_Progress | None"):
+    """A resumed run keeps its files up to its checkpoint; a new one starts them afresh. Either
+    way DIR/config.yaml is the config the run goes on with (a resume may ask for more
+    episodes)."""
+    if resumed is not None:
+        _truncate_log(out / files.log, resumed.episodes)
+        _truncate_log(out / files.validation, resumed.episodes + 1, key="episodes")
     else:
         out.mkdir(parents=True, exist_ok=True)
         # A run starts over: nothing of an earlier one in DIR may pass for its checkpoint.
-        for stale in (policy_path, out / files.validation):
+        for stale in (out / files.policy, out / files.validation):
             stale.unlink(missing_ok=True)
-        write_atomically(out / files.config, config_to_yaml(config))
-        q = make_qfunction(config)
-        q.metadata["config_yaml"] = config_to_yaml(config)
-        progress_done = _Progress()
-        write_atomically(log_path, "")
-        if L.validation_trials > 0:
+        write_atomically(out / files.log, "")
+        if config.learner.validation_trials > 0:
             write_atomically(out / files.validation, "")
-    try:
-        with training_pool(config, workers) as pool:
-            _train_rounds(config, q, pool, out, files, settings, progress_done, progress,
-                          stop_after_episodes)
-    except WorkerDied as e:
-        raise WorkerDied(f"{e}; the run stopped at its last checkpoint, {policy_path}: go on "
-                         f"with grasp train --resume {out}") from None
-    return q
+    write_atomically(out / files.config, config_to_yaml(config))
 
 
 @dataclass

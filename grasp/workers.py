@@ -33,6 +33,10 @@ class WorkerDied(RuntimeError):
     than the pool retries."""
 
 
+class ClusterError(ConnectionError):
+    """A Ray cluster that cannot be reached or joined at the address given."""
+
+
 class WorkerFailed(RuntimeError):
     """A job raised in a worker; the message carries the worker's traceback."""
 
@@ -296,6 +300,34 @@ def require_ray():
     return ray
 
 
+def split_address(address: str):
+    """(host, port) of a HOST:PORT or ray://HOST:PORT address; None for anything else."""
+    rest = address.removeprefix("ray://")
+    host, _, port = rest.rpartition(":")
+    return (host, int(port)) if host and port.isdigit() else None
+
+
+def _join(ray, address, options):
+    """ray.init at `address`, or one line saying why not. An address where nothing listens
+    would keep ray.init retrying for minutes: it is tried first, for a few seconds."""
+    import socket
+
+    where = split_address(address)
+    if where is not None:
+        try:
+            socket.create_connection(where, timeout=5).close()
+        except OSError as e:
+            raise ClusterError(f"parallel.address {address}: no Ray head answers there "
+                               f"({(e.strerror or str(e) or type(e).__name__).lower()})") \
+                from None
+    try:
+        ray.init(address=address, **options)
+    except (ConnectionError, RuntimeError, ValueError) as e:
+        text = " ".join(str(e).split())
+        raise ClusterError(f"parallel.address {address}: cannot join a Ray cluster "
+                           f"({text[:200]})") from None
+
+
 class RayPool(_Scheduler):
     """Ray actors, on this machine (a local Ray instance this pool starts and stops) or on the
     cluster at `address` ("auto": the one this machine has joined with `ray start`). What
@@ -312,7 +344,7 @@ class RayPool(_Scheduler):
             options = dict(include_dashboard=False, logging_level=logging.WARNING,
                            configure_logging=True, log_to_driver=False)
             if address:
-                ray.init(address=address, **options)
+                _join(ray, address, options)
             else:
                 ray.init(num_cpus=worker_count(workers), **options)
         workers = min(worker_count(workers, "ray"), most or math.inf)

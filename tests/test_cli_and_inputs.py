@@ -145,6 +145,10 @@ def test_config_loads_over_the_defaults(tmp_path):
     assert config.plant.contact_model == "point"  # kept from the defaults
     with pytest.raises(ConfigError, match="no such config file"):
         load_config(tmp_path / "missing.yaml")
+    # An empty file, or one of comments only, changes nothing.
+    from grasp.config import config_to_yaml
+    (tmp_path / "empty.yaml").write_text("# nothing yet\n")
+    assert config_to_yaml(load_config(tmp_path / "empty.yaml")) == config_to_yaml(load_config())
 
 
 def test_the_installed_command_exits_2_on_bad_input():

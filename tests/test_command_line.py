@@ -62,6 +62,13 @@ def trained_run(tmp_path_factory):
     ("", ["--workers", "-1"], ["argument --workers: must be at least 0, got -1"]),
     ("learner: {episode: 3}\n", [], ["unknown field learner.episode",
                                      "did you mean learner.episodes?", "learner has"]),
+    ("parallel: {backend: rays}\n", [], ["parallel.backend must be one of processes, ray"]),
+    ("", ["--address", "127.0.0.1:1"], ["--address 127.0.0.1:1 joins a Ray cluster",
+                                        "goes with --backend ray"]),
+    ("", ["--backend", "ray", "--address", "head"], ["parallel.address must be auto, HOST:PORT"]),
+    # Nothing listens there: said in seconds, where Ray itself would retry for minutes.
+    ("", ["--backend", "ray", "--address", "127.0.0.1:1"],
+     ["parallel.address 127.0.0.1:1: no Ray head answers there (connection refused)"]),
 ])
 def test_training_mistakes_stop_before_any_file_or_worker(tmp_path, config_text, flags, words):
     (tmp_path / "c.yaml").write_text(config_text)
