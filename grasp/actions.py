@@ -19,7 +19,6 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from grasp import hand
-from grasp.config import ConfigError
 from grasp.state import FREE_BODY_STATE_SIZE, object_motion
 
 N_ACTUATORS = len(hand.HAND_JOINTS)
@@ -175,9 +174,7 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
     for name in FINGER_ACTIONS:
-        posture = c.postures.get(name)
-        if posture is None:
-            raise ConfigError(f"controller.postures has no posture {name!r}")
+        posture = c.postures[name]  # config.validate checks that each has one
         indices = np.array([joint_index[j] for j in posture], dtype=int)
         goals = np.array([posture[j] for j in posture])
         speeds = [c.thumb_speed_rad_per_s if j.startswith("thumb") else c.finger_speed_rad_per_s

@@ -17,6 +17,9 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from grasp import hand
+from grasp.actions import FINGER_ACTIONS
+from grasp.strategy import StrategyError, parse_rule
+from grasp.workers import BACKENDS, split_address
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
@@ -367,6 +370,10 @@ def validate(config: GraspConfig) -> GraspConfig:
             if not math.isfinite(angle):
                 raise ConfigError(f"controller.postures.{posture_name}.{joint} must be a "
                                   f"finite angle, got {angle}")
+    for name in FINGER_ACTIONS:  # each finger action drives toward its posture
+        if name not in c.postures:
+            raise ConfigError(f"controller.postures has no posture {name!r} (the {name} "
+                              f"action's); it has {', '.join(sorted(c.postures))}")
     if s.start_posture not in c.postures:
         raise ConfigError(f"scene.start_posture {s.start_posture!r} is not one of the postures "
                           f"{sorted(c.postures)}")
@@ -414,7 +421,6 @@ def _validate_learner(config: GraspConfig):
         if start.posture not in config.controller.postures:
             raise ConfigError(f"learner.initiation_set[{k}].posture {start.posture!r} is not one "
                               f"of {sorted(config.controller.postures)}")
-    from grasp.strategy import StrategyError, parse_rule
     for k, rule in enumerate(L.strategies):
         try:
             parse_rule(rule.where, rule.prefer, rule.by)
@@ -442,13 +448,9 @@ def _validate_evaluation(e: EvaluationConfig):
 
 
 def _validate_parallel(p: ParallelConfig):
-    from grasp.workers import BACKENDS
-
     if p.backend not in BACKENDS:
         raise ConfigError(f"parallel.backend must be one of {', '.join(BACKENDS)}, got "
                           f"{p.backend!r}")
-    from grasp.workers import split_address
-
     if p.address and p.address != "auto" and split_address(p.address) is None:
         raise ConfigError(f"parallel.address must be auto, HOST:PORT or ray://HOST:PORT, got "
                           f"{p.address!r}")

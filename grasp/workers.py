@@ -52,13 +52,10 @@ def worker_count(requested: int, backend: str = "processes") -> int:
     return os.cpu_count() or 1
 
 
-def open_pool(factory, args, workers: int, parallel=None, most=None):
+def open_pool(factory, args, workers: int, parallel, most=None):
     """A pool of worlds built by `factory(*args)`: `workers` of them (0: one per CPU), never
     more than `most` (the most jobs a map will have); `parallel` (a ParallelConfig) picks the
     backend. One worker on local processes runs in this process."""
-    from grasp.config import ParallelConfig
-
-    parallel = parallel or ParallelConfig()
     if parallel.backend == "ray":
         return RayPool(factory, args, workers, parallel.address, parallel.retries, most)
     workers = min(worker_count(workers), most or math.inf)

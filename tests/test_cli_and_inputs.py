@@ -127,6 +127,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("learner: {trace_decay: 1.5}\n", "learner.trace_decay must be in [0, 1]"),
     ("learner: {neighbours: 0}\n", "learner.neighbours"),
     ("learner: [1, 2\n", "config.yaml"),
+    ("parallel: {retries: -1}\n", "parallel.retries must be at least 0"),
+    ("parallel: {backend: ray, address: 'ray://'}\n", "parallel.address must be auto, HOST:PORT"),
 ])
 def test_bad_config_values_name_the_field(tmp_path, capsys, yaml_text, message):
     path = tmp_path / "config.yaml"
@@ -149,6 +151,14 @@ def test_config_loads_over_the_defaults(tmp_path):
     from grasp.config import config_to_yaml
     (tmp_path / "empty.yaml").write_text("# nothing yet\n")
     assert config_to_yaml(load_config(tmp_path / "empty.yaml")) == config_to_yaml(load_config())
+
+
+def test_a_finger_action_without_its_posture_is_named():
+    from grasp.config import validate
+    config = load_config()
+    del config.controller.postures["pinch"]
+    with pytest.raises(ConfigError, match="controller.postures has no posture 'pinch'"):
+        validate(config)
 
 
 def test_the_installed_command_exits_2_on_bad_input():
