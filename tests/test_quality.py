@@ -70,6 +70,22 @@ def test_agrees_with_the_full_hull_on_random_force_closure_grasps():
     assert checked > 40  # most of them are force closure
 
 
+def test_agrees_with_the_full_hull_on_well_spread_grasps():
+    # Contacts drawn uniformly on a 4 cm sphere, normals at its centre, mu 0.5: the hull is
+    # nearly round, its nearest facet hard to find (the inner hull grows large).
+    rng = np.random.default_rng(14)
+    for n in (6, 10, 14):
+        for _ in range(5):
+            points = rng.normal(size=(n, 3))
+            points *= 0.04 / np.linalg.norm(points, axis=1, keepdims=True)
+            normals = -points / 0.04
+            wrenches, _ = primitive_wrenches(points, normals, np.zeros(3), 0.5)
+            reference = hull_epsilon(wrenches)
+            assert reference > 0
+            assert ferrari_canny(points, normals, np.zeros(3), 0.5) == pytest.approx(
+                reference, abs=1e-9)
+
+
 def test_value_is_scale_free_and_grows_with_friction():
     rng = np.random.default_rng(0)
     points, normals, center, mu = random_contacts(rng, 8)
