@@ -8,9 +8,10 @@ as the algorithm writes them, into the nearest-neighbour function.
 Parallel and exact. Each initiation state's tree is computed against the function as it stood
 before value iteration, and the trees are merged in initiation-set order; SARSA episodes run in
 rounds that act on one snapshot of Q, and their updates are replayed onto Q in episode order.
-So a run gives the same Q whatever the number of worker processes (serial is one worker), and
-one seed gives one result. (The garbled original lets each tree see the previous trees'
-values; with that reading no parallel run could match the serial one.)
+So a run gives the same Q whatever the number of workers and the backend (grasp.workers;
+serial is one worker), and one seed gives one result. (The garbled original lets each tree
+see the previous trees' values; with that reading no parallel run could match the serial
+one.)
 """
 
 import copy
