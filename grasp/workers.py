@@ -326,7 +326,8 @@ def _join(ray, address, options):
 
 
 class RayPool(_Scheduler):
-    """Ray actors, on this machine (a local Ray instance this pool starts and stops) or on the
+    """Ray actors, on this machine (a local Ray instance, started by the first pool that needs
+    one and kept for the process's later pools: Ray stops it when the process exits) or on the
     cluster at `address` ("auto": the one this machine has joined with `ray start`). What
     travels to the actors is the factory's arguments, pickled: for grasp's worlds, the config
     as YAML text and the object's model files (see objects.portable_source)."""
@@ -336,15 +337,16 @@ class RayPool(_Scheduler):
     def __init__(self, factory, args, workers, address="", retries=1, most=None):
         ray = require_ray()
         self.ray, self.retries = ray, retries
-        self.started_ray = not ray.is_initialized()
-        if self.started_ray:
+        if not ray.is_initialized():
             options = dict(include_dashboard=False, logging_level=logging.WARNING,
                            configure_logging=True, log_to_driver=False)
             if address:
                 _join(ray, address, options)
             else:
-                ray.init(num_cpus=worker_count(workers), **options)
-        workers = min(worker_count(workers, "ray"), most or math.inf)
+                ray.init(num_cpus=max(worker_count(0), workers), **options)
+        # An actor takes a CPU: more actors than the cluster has CPUs would wait forever.
+        cpus = worker_count(0, "ray")
+        workers = min(workers or cpus, cpus, most or math.inf)
         # Ray itself restarts nothing: a dead actor is replaced, and its job run again, by the
         # same rule as a local worker (retries), on whichever node has a CPU free.
         self.actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayWorld)
@@ -386,7 +388,3 @@ class RayPool(_Scheduler):
             if actor is not None:
                 self.ray.kill(actor, no_restart=True)
         self.slots = []
-        if self.started_ray:
-            self.ray.shutdown()
-        if self.started_ray:
-            self.ray.shutdown()
