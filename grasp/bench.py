@@ -243,9 +243,11 @@ def bench_backends(episodes, folder, serial_s, q_serial, out=print):
         return {}
     import ray
 
+    from grasp.workers import start_local_ray
+
     quiet = lambda *a: None  # noqa: E731
     start = time.perf_counter()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    start_local_ray(2)
     report = {"ray_start_s": time.perf_counter() - start}
     try:
         for workers in (1, 2):

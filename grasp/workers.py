@@ -289,6 +289,18 @@ class _RayWorld:
         return getattr(self.world, method)(job)
 
 
+# Quiet: no dashboard, no banner, no worker output relayed (jobs print nothing; errors come
+# back with their results).
+RAY_OPTIONS = dict(include_dashboard=False, logging_level=logging.WARNING,
+                   configure_logging=True, log_to_driver=False)
+
+
+def start_local_ray(cpus: int):
+    """A Ray instance on this machine with `cpus` CPUs, for this process (Ray stops it when
+    the process exits, or at ray.shutdown())."""
+    require_ray().init(num_cpus=cpus, **RAY_OPTIONS)
+
+
 def require_ray():
     try:
         import ray
@@ -338,12 +350,10 @@ class RayPool(_Scheduler):
         ray = require_ray()
         self.ray, self.retries = ray, retries
         if not ray.is_initialized():
-            options = dict(include_dashboard=False, logging_level=logging.WARNING,
-                           configure_logging=True, log_to_driver=False)
             if address:
-                _join(ray, address, options)
+                _join(ray, address, RAY_OPTIONS)
             else:
-                ray.init(num_cpus=max(worker_count(0), workers), **options)
+                start_local_ray(max(worker_count(0), workers))
         # An actor takes a CPU: more actors than the cluster has CPUs would wait forever.
         cpus = worker_count(0, "ray")
         workers = min(workers or cpus, cpus, most or math.inf)

@@ -17,7 +17,7 @@ from grasp.config import ParallelConfig
 from grasp.evaluation import ScriptedPolicy, evaluate
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
-from grasp.workers import WorkerDied, WorkerFailed, open_pool
+from grasp.workers import WorkerDied, WorkerFailed, open_pool, start_local_ray
 
 ray = pytest.importorskip("ray")  # the test extra installs it: CI runs these
 
@@ -28,7 +28,7 @@ BACKENDS = ["processes", "ray"]
 def local_ray():
     """A Ray instance on this machine, 2 CPUs, for this module's tests; stopped after them.
     This module's classes travel to Ray's workers by value (they cannot import tests/)."""
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    start_local_ray(2)
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     yield
     ray.shutdown()
