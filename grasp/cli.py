@@ -251,6 +251,7 @@ def _demo(args):
     if not args.force:
         _refuse_to_replace(out, run_files(out), "a demo run",
                            "replace it with --force, or give another --out")
+
     def adjust(config):
         if args.workers is not None:
             config.learner.workers = config.evaluation.workers = args.workers
