@@ -207,10 +207,8 @@ def bench_learner(out=print, episodes=32):
               "backends": backends, "cluster_model": cluster}
     scales = q.scales
     for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
-        # Real training states; beyond those, copies of them jittered by a tenth of a scale
-        # unit, so the set keeps the shape of trajectories rather than of random noise.
-        picks = rng.integers(len(real), size=max(0, size - len(real)))
-        jittered = real[picks] + 0.1 * scales * rng.normal(size=(len(picks), real.shape[1]))
+        # Real training states, then jittered copies of them.
+        jittered = jittered_copies(real, scales, size - len(real), rng)
         table = QFunction(q.state_names, q.action_names, scales, 1e-9)
         for state in np.vstack([real, jittered])[:size]:
             table.add(state)
@@ -344,15 +342,20 @@ def bench_cluster_model(q, episode_s, out=print, sizes=(2_000, 10_000)):
     return report
 
 
+def jittered_copies(states, scales, count, rng):
+    """`count` copies of stored states, each moved by a tenth of a scale unit at random: more
+    states with the shape of trajectories rather than of random noise."""
+    picks = rng.integers(len(states), size=max(0, count))
+    return states[picks] + 0.1 * scales * rng.normal(size=(len(picks), states.shape[1]))
+
+
 def _table_like(q, size, seed=0):
     """A copy of q grown to `size` states with jittered copies of its own (as the query
     benchmark's tables are)."""
-    rng = np.random.default_rng(seed)
     table = copy.deepcopy(q)
-    real = q.states
-    while len(table) < size:
-        state = real[rng.integers(len(real))]
-        table.add(state + 0.1 * q.scales * rng.normal(size=len(state)))
+    for state in jittered_copies(q.states, q.scales, size - len(q),
+                                 np.random.default_rng(seed)):
+        table.add(state)
     return table
 
 

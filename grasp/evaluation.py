@@ -447,6 +447,15 @@ def evaluation_pool(config, workers=None, most=None):
     return pool
 
 
+def _pool_or_new(pool, config, workers, trials):
+    """The caller's pool, left open; or a new one, closed when the block ends."""
+    import contextlib
+
+    if pool is not None:
+        return contextlib.nullcontext(pool)
+    return evaluation_pool(config, workers, most=trials)
+
+
 def trial_draws(seed, trials, ranges):
     from pydrake.common import RandomGenerator
 
@@ -477,8 +486,6 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
     seed depend only on (seed, k): the result is the same with any number of workers and on
     any backend. `pool` (from `evaluation_pool(config)`) runs the trials; without one, this
     evaluation opens its own."""
-    import contextlib
-
     from grasp.objects import portable_source
 
     ranges = config.evaluation
@@ -489,8 +496,7 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
     jobs = [(traveling, policy, k, draw, trial_seed(seed, k), condition)
             for k, draw in enumerate(trial_draws(seed, trials, ranges))]
     records = []
-    with contextlib.nullcontext(pool) if pool is not None else evaluation_pool(config, workers,
-                                                                     most=trials) as running:
+    with _pool_or_new(pool, config, workers, trials) as running:
         for record in running.map("trial_job", jobs):
             records.append(record)
             note = f" ({record['error']})" if record["error"] else ""
@@ -505,12 +511,10 @@ def evaluate_objects(config, sources, policy, trials, seed, condition="static", 
                      out=print, pool=None):
     """The same trials (trial k: the same draw and seed) on each object in turn, on one pool;
     the results in order, each as `evaluate` gives it, with its deepest penetration."""
-    import contextlib
     import copy
 
     results = []
-    with contextlib.nullcontext(pool) if pool is not None else evaluation_pool(
-            config, workers, most=trials) as running:
+    with _pool_or_new(pool, config, workers, trials) as running:
         for source in sources:
             each = copy.deepcopy(config)
             each.scene.object = source.path or source.name

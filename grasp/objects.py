@@ -95,20 +95,17 @@ def resolve_object(name_or_path: str) -> ObjectSource:
     return check_object(source)
 
 
-_URI = re.compile(r"<uri>\s*([^<\s]+)\s*</uri>")
-
-
 def portable_source(source: ObjectSource) -> ObjectSource:
     """The source with its model's files inside it, for a worker on another machine, where
-    the path may not exist: the SDF and every file it names by a relative URI. A shipped
-    object travels by its package URL (the package is installed on every worker)."""
+    the path may not exist: the SDF and every file it names by a relative URI, each once. A
+    shipped object travels by its package URL (the package is installed on every worker)."""
     if not source.path or source.files:
         return source
     sdf = Path(source.path)
-    files = [(sdf.name, sdf.read_bytes())]
-    for uri in _URI.findall(sdf.read_text(errors="replace")):
-        if "://" not in uri and (sdf.parent / uri).is_file():
-            files.append((uri, (sdf.parent / uri).read_bytes()))
+    names = dict.fromkeys(uri.text.strip() for uri in _sdf_root(sdf).iter("uri") if uri.text)
+    files = [(sdf.name, sdf.read_bytes())] + [
+        (name, (sdf.parent / name).read_bytes()) for name in names
+        if "://" not in name and (sdf.parent / name).is_file()]
     return replace(source, files=tuple(files))
 
 
@@ -214,13 +211,19 @@ def check_object(source: ObjectSource) -> ObjectSource:
     return replace(source, contact_defaults=tuple(missing))
 
 
-def _check_declared(path: Path):
-    """Checks the masses, inertias, collision sizes and poses an SDF file declares."""
+def _sdf_root(path: Path):
+    """The SDF file's XML tree; `drake:` elements read without their namespace declaration,
+    as Drake's parser reads them."""
     text = re.sub(r"<(/?)drake:", r"<\1drake_", path.read_text(encoding="utf-8"))
     try:
-        root = ElementTree.fromstring(text)
+        return ElementTree.fromstring(text)
     except ElementTree.ParseError as e:
         raise ObjectModelError(f"{path}: cannot parse: {e}") from None
+
+
+def _check_declared(path: Path):
+    """Checks the masses, inertias, collision sizes and poses an SDF file declares."""
+    root = _sdf_root(path)
 
     def numbers(element, tag):
         found = element.find(tag)

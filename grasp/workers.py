@@ -9,7 +9,7 @@ gives one result on every backend.
 A worker that dies (killed, out of memory, a crash) is replaced and its job run again on the
 new worker, up to `ParallelConfig.retries` times; past that the pool raises WorkerDied at once
 rather than waiting. Local workers end when the process that started them ends, however it
-ends: they poll their parent, and on Linux the kernel also kills them (PR_SET_PDEATHSIG).
+ends: on Linux the kernel kills them (PR_SET_PDEATHSIG); elsewhere they poll their parent.
 """
 
 import collections
@@ -64,7 +64,17 @@ def open_pool(factory, args, workers: int, parallel, most=None):
     return ProcessPool(factory, args, workers, parallel.retries)
 
 
-class SerialPool:
+class _Pool:
+    """What every pool is: a context manager that closes it."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class SerialPool(_Pool):
     """The world in this process; jobs run one after another."""
 
     backend = "serial"
@@ -80,15 +90,9 @@ class SerialPool:
     def close(self):
         self.world = None
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
 
 # --- the scheduling both remote backends share ----------------------------------------------
-class _Scheduler:
+class _Scheduler(_Pool):
     """Keeps every worker busy with one job, replaces a dead worker and runs its job again,
     and yields results in job order. A backend supplies _start (a new worker), _send (a job
     to a slot's worker), _wait (the outcomes of the first jobs to end) and _discard (a worker)."""
@@ -145,22 +149,19 @@ class _Scheduler:
             # in flight for the next map to read as its own.
             self._abandon(list(running))
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
 
 # --- local processes ------------------------------------------------------------------------
 def _die_with_parent(parent_pid):
     if sys.platform.startswith("linux"):
         try:  # the kernel sends SIGKILL when the parent ends, even killed with SIGKILL
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+            if ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL) == 0:  # PDEATHSIG
+                if os.getppid() != parent_pid:  # it ended before the call took hold
+                    os._exit(1)
+                return
         except (OSError, AttributeError):
             pass
 
-    def watch():  # everywhere: a parent gone means a new parent pid
+    def watch():  # elsewhere: a parent gone means a new parent pid
         while True:
             if os.getppid() != parent_pid:
                 os._exit(1)
