@@ -270,10 +270,10 @@ class TrainingWorld:
 
     # The jobs a pool runs (grasp.workers): each takes one picklable tuple.
     def episode_job(self, job):
+        # q is the round's snapshot, this episode's own copy (a pool's jobs arrive pickled,
+        # as they stood when the round began, in this process as in a worker).
         q, index, seed, start = job
-        # Every episode of a round acts on its own copy of the round's snapshot, in this
-        # process as in a worker (where the job arrives pickled).
-        return self.run_episode(copy.deepcopy(q), index, seed, start)
+        return self.run_episode(q, index, seed, start)
 
     def value_iteration_job(self, job):
         q, start, depth = job

@@ -3,8 +3,10 @@
 A pool's workers each build one *world* (the diagrams its jobs need, built once and reused)
 by calling `factory(*args)`, then run that world's methods on jobs. `Pool.map` gives the
 results in job order, each as soon as it and every job before it are done, whatever the
-backend and the number of workers: with jobs that depend only on their arguments, one seed
-gives one result on every backend.
+backend and the number of workers. Every job is taken as it stands when `map` is called
+(pickled there), so a caller may change what its jobs refer to while results come in (training
+applies each episode's updates to the Q-function the next jobs of the round were made from):
+with jobs that depend only on their arguments, one seed gives one result on every backend.
 
 A worker that dies (killed, out of memory, a crash) is replaced and its job run again on the
 new worker, up to `ParallelConfig.retries` times; past that the pool raises WorkerDied at once
@@ -19,6 +21,7 @@ import math
 import multiprocessing
 import multiprocessing.connection
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -64,8 +67,21 @@ def open_pool(factory, args, workers: int, parallel, most=None):
     return ProcessPool(factory, args, workers, parallel.retries)
 
 
+def freeze(jobs) -> list:
+    """The jobs as they stand now, each pickled: what `map` runs, whenever it runs them."""
+    return [pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL) for job in jobs]
+
+
+def thaw(job: bytes):
+    return pickle.loads(job)
+
+
 class _Pool:
-    """What every pool is: a context manager that closes it."""
+    """What every pool is: a context manager that closes it, and `map(method, jobs)`, the
+    results of `world.method(job)` in job order, as they come."""
+
+    def map(self, method, jobs):
+        return self._results(method, freeze(jobs))
 
     def __enter__(self):
         return self
@@ -83,9 +99,9 @@ class SerialPool(_Pool):
     def __init__(self, factory, args):
         self.world = factory(*args)
 
-    def map(self, method, jobs):
+    def _results(self, method, jobs):
         run = getattr(self.world, method)
-        return (run(job) for job in jobs)
+        return (run(thaw(job)) for job in jobs)
 
     def close(self):
         self.world = None
@@ -115,8 +131,7 @@ class _Scheduler(_Pool):
         for slot in slots:  # its result would arrive out of turn
             self._replace(slot)
 
-    def map(self, method, jobs):
-        jobs = list(jobs)
+    def _results(self, method, jobs):
         pending = collections.deque(range(len(jobs)))
         running = {}  # worker slot -> index of its job
         done, deaths, next_index = {}, collections.Counter(), 0
@@ -191,7 +206,7 @@ def _serve(connection, factory, args, parent_pid):
             connection.send(("failed", setup_error))
             continue
         try:
-            connection.send(("ok", getattr(world, method)(job)))
+            connection.send(("ok", getattr(world, method)(thaw(job))))
         except Exception:
             connection.send(("failed", traceback.format_exc()))
 
@@ -287,7 +302,7 @@ class _RayWorld:
         return os.getpid()
 
     def run(self, method, job):
-        return getattr(self.world, method)(job)
+        return getattr(self.world, method)(thaw(job))
 
 
 # Quiet: no dashboard, no banner, no worker output relayed (jobs print nothing; errors come
