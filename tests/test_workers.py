@@ -59,6 +59,9 @@ class Jobs:
             os.kill(os.getpid(), signal.SIGKILL)
         return x
 
+    def length(self, items):
+        return len(items)
+
     def fail_at_3(self, x):
         if x == 3:
             raise ValueError(f"job {x} is bad")
@@ -67,6 +70,20 @@ class Jobs:
 
 def pool_of(backend, folder, retries=1):
     return open_pool(Jobs, (str(folder),), 2, ParallelConfig(backend=backend, retries=retries))
+
+
+@pytest.mark.parametrize("backend,workers", [("processes", 1), ("processes", 2), ("ray", 2)])
+def test_jobs_run_as_they_stood_when_map_was_called(backend, workers, tmp_path):
+    """Training changes Q as each result of a round comes in; the round's later jobs were made
+    from the Q before, and must run on it."""
+    shared = [0, 1, 2]
+    with open_pool(Jobs, (str(tmp_path),), workers, ParallelConfig(backend=backend)) as pool:
+        lengths = []
+        for length in pool.map("length", [shared] * 6):
+            lengths.append(length)
+            shared.append(len(shared))
+    assert lengths == [3] * 6
+    assert len(shared) == 9
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
