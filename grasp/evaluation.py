@@ -325,6 +325,18 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, postur
     return context
 
 
+def advance_with_drive(simulator, t_end, drive, force_port, control_dt):
+    """Advances to t_end; in the moving condition (a TableDrive) its force is renewed every
+    control period."""
+    live = simulator.get_mutable_context()
+    while live.get_time() < t_end - 1e-9:
+        if drive is not None:
+            force_port.FixValue(live, drive.forces(live))
+            simulator.AdvanceTo(min(t_end, live.get_time() + control_dt))
+        else:
+            simulator.AdvanceTo(t_end)
+
+
 def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition="static",
               judge_settings=JudgeSettings(), recorder=None):
     """One trial: place the object and the hand, run the policy's episode, judge the grasp.
@@ -361,12 +373,7 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
         for k in range(steps + 1):
             if k > 0:
                 t_end = k * dt
-                while live.get_time() < t_end - 1e-9:
-                    if drive is not None:
-                        force_port.FixValue(live, drive.forces(live))
-                        simulator.AdvanceTo(min(t_end, live.get_time() + control_dt))
-                    else:
-                        simulator.AdvanceTo(t_end)
+                advance_with_drive(simulator, t_end, drive, force_port, control_dt)
                 if time_to_grasp is None and epsilon_port.Eval(live)[0] > 0:
                     time_to_grasp = t_end
                 deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)

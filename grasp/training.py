@@ -67,6 +67,17 @@ def learning_settings(config: GraspConfig, seed: int, training=True) -> Learning
 
 
 GRASP_HOLD_S = 0.4  # how long the grasping action goes on before a grasp is tested
+FALL_DROP_M = 0.02  # a centre of mass this far below its start: tipped over, or fallen
+
+
+def object_lost(learner_config, start_com, com):
+    """Why an episode ends with the object out of reach ("knocked away", "fell"), or None:
+    its centre of mass pushed across by more than `knocked_away_m`, or dropped."""
+    if np.linalg.norm(com[:2] - start_com[:2]) > learner_config.knocked_away_m:
+        return "knocked away"
+    if com[2] < start_com[2] - FALL_DROP_M:
+        return "fell"
+    return None
 # The grasp tests of `learner.grasp_test`: the evaluation's judge in brief (a 6 cm lift; then,
 # for "shake", pushes of 0.2 s along each axis).
 GRASP_TEST_SETTINGS = {"lift": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1, push_time_s=0.0),
@@ -209,11 +220,8 @@ class TrainingWorld:
             run.terms_sum += terms
             run.rewards.append(reward)
             _, position, _ = object_motion(object_port.Eval(context), p_com)
-            if np.linalg.norm(position[:2] - start_com[:2]) > config.learner.knocked_away_m:
-                run.end = "knocked away"
-                return
-            if position[2] < start_com[2] - 0.02:  # its centre of mass: tipped over, or fallen
-                run.end = "fell"
+            run.end = object_lost(config.learner, start_com, position)
+            if run.end is not None:
                 return
 
     def _grasp_holds(self, context) -> bool:
