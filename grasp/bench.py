@@ -26,7 +26,8 @@ from grasp.config import load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
-from grasp.quality import ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts
+from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
+                           spread_contacts)
 from grasp.atomic import write_atomically
 from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence, run_sequence
 
@@ -145,12 +146,13 @@ def bench_object(config, name, runs, steps):
     return result
 
 
-def bench_quality(n_contacts, trials=40, seed=0):
-    """Median ms of one epsilon evaluation, ours and the plain full hull, on the same grasps."""
+def bench_quality(n_contacts, trials=40, seed=0, contacts=random_contacts):
+    """Median ms of one epsilon evaluation, ours and the plain full hull, on the same grasps
+    (drawn by `contacts`: random_contacts, or spread_contacts for well-spread ones)."""
     rng = np.random.default_rng(seed)
     ours, plain, largest_difference = [], [], 0.0
     for _ in range(trials):
-        points, normals, center, mu = random_contacts(rng, n_contacts)
+        points, normals, center, mu = contacts(rng, n_contacts)
         wrenches, _ = primitive_wrenches(points, normals, center, mu)
         start = time.perf_counter()
         epsilon = ferrari_canny(points, normals, center, mu)
@@ -480,15 +482,18 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             f"plant alone {result['plant_only_steps_per_s']['median']:,.0f} steps/s, "
             f"overhead x{result['overhead_ratio']:.3f}; {result['paper_ratio']:.1f}x the "
             "paper's 250 frames/s")
-    for n in (10, 20):
-        q = bench_quality(n)
-        report[f"quality_ms_{n}x8"] = q["ms"]
-        report[f"quality_plain_hull_ms_{n}x8"] = q["plain_hull_ms"]
-        report[f"quality_speedup_{n}x8"] = q["speedup"]
-        report[f"quality_max_abs_difference_{n}x8"] = q["max_abs_difference"]
-        out(f"grasp quality, {n} contacts x 8 edges: {q['ms']:.2f} ms (plain full hull "
-            f"{q['plain_hull_ms']:.1f} ms, x{q['speedup']:.1f}; largest difference "
-            f"{q['max_abs_difference']:.1e}; the paper's 21.4 ms)")
+    for n, contacts, suffix in ((10, random_contacts, ""), (20, random_contacts, ""),
+                                (10, spread_contacts, "_spread")):
+        q = bench_quality(n, contacts=contacts)
+        key = f"{n}x8{suffix}"
+        report[f"quality_ms_{key}"] = q["ms"]
+        report[f"quality_plain_hull_ms_{key}"] = q["plain_hull_ms"]
+        report[f"quality_speedup_{key}"] = q["speedup"]
+        report[f"quality_max_abs_difference_{key}"] = q["max_abs_difference"]
+        out(f"grasp quality, {n} contacts x 8 edges{', well spread' if suffix else ''}: "
+            f"{q['ms']:.2f} ms (plain full hull {q['plain_hull_ms']:.1f} ms, "
+            f"x{q['speedup']:.1f}; largest difference {q['max_abs_difference']:.1e}; the "
+            "paper's 21.4 ms)")
     if learner:
         report.update(bench_learner(out))
     report.update(bench_memory(out=out))

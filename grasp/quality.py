@@ -183,3 +183,11 @@ def random_contacts(rng, n, mu=0.5, radius_m=0.05):
     normals = (-points / np.linalg.norm(points, axis=1, keepdims=True)
                + 0.2 * rng.normal(size=(n, 3)))
     return points, normals, np.array([0.0, 0.0, 0.002]), mu
+
+
+def spread_contacts(rng, n, mu=0.5, radius_m=0.04):
+    """n contacts uniform on a sphere, normals at its centre: a nearly round wrench hull,
+    whose nearest facet is the hardest to find (the inner hull grows large)."""
+    points = rng.normal(size=(n, 3))
+    points *= radius_m / np.linalg.norm(points, axis=1, keepdims=True)
+    return points, -points / radius_m, np.zeros(3), mu

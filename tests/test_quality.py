@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
-                           support_epsilon)
+                           spread_contacts, support_epsilon)
 
 
 def test_unit_cross_polytope_gives_one_over_root_six():
@@ -76,14 +76,13 @@ def test_agrees_with_the_full_hull_on_well_spread_grasps():
     rng = np.random.default_rng(14)
     for n in (6, 10, 14):
         for _ in range(5):
-            points = rng.normal(size=(n, 3))
-            points *= 0.04 / np.linalg.norm(points, axis=1, keepdims=True)
-            normals = -points / 0.04
-            wrenches, _ = primitive_wrenches(points, normals, np.zeros(3), 0.5)
+            points, normals, center, mu = spread_contacts(rng, n)
+            assert np.allclose(np.linalg.norm(points, axis=1), 0.04)
+            wrenches, _ = primitive_wrenches(points, normals, center, mu)
             reference = hull_epsilon(wrenches)
             assert reference > 0
-            assert ferrari_canny(points, normals, np.zeros(3), 0.5) == pytest.approx(
-                reference, abs=1e-9)
+            assert ferrari_canny(points, normals, center, mu) == pytest.approx(reference,
+                                                                               abs=1e-9)
 
 
 def test_value_is_scale_free_and_grows_with_friction():
