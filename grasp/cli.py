@@ -157,6 +157,28 @@ def _train(args):
     return 0
 
 
+def _train_sb3(args):
+    from grasp.deep_rl import RL_EXTRA, RUN_FILES, RLExtraMissing, require_sb3, train_sb3
+
+    out = check_output_dir(args.out, "--out")
+    if not args.force:
+        _refuse_to_replace(out, [out / name for name in RUN_FILES if (out / name).exists()],
+                           "a deep-RL run", "start it over with --force, or pick another --out")
+    config = load_config(args.config)
+    _object_of(config)  # a user's mistake stops here, not in an environment process
+    try:
+        require_sb3()
+    except RLExtraMissing:
+        raise UsageError(f"train-sb3 needs Stable-Baselines3 and torch: {RL_EXTRA}") from None
+    print(f"training {args.algo} on {config.scene.object} for {args.steps} steps; writing {out}")
+    info = train_sb3(config, out, args.algo, args.steps, args.workers or 0, args.seed)
+    print(f"wrote {out}/model.zip ({info['steps']} steps on {info['environments']} "
+          f"environment{'s' if info['environments'] > 1 else ''}, "
+          f"{info['training_wall_s']:.0f} s); judge it with grasp eval --policy "
+          f"{out}/model.zip")
+    return 0
+
+
 def _plural(count, noun):
     return f"{count} {noun}{'' if count == 1 else 's'}"
 
@@ -393,6 +415,29 @@ def make_parser():
                             "(default: the config's learner.episodes)")
     _add_workers(train, "learner.workers")
     train.set_defaults(run=_train)
+
+    sb3 = sub.add_parser(
+        "train-sb3", help="train a deep-RL baseline (DQN or PPO, Stable-Baselines3)",
+        description="DQN or PPO from Stable-Baselines3 on the grasping environment "
+                    "(grasp.env.GraspEnv), one environment per worker process; writes "
+                    "DIR/model.zip (SB3's format; grasp eval --policy DIR/model.zip judges "
+                    "it), DIR/sb3.json, DIR/config.yaml and DIR/monitor.csv. Needs pip "
+                    "install -e '.[rl]'.")
+    sb3.add_argument("--algo", choices=("dqn", "ppo"), required=True,
+                     help="the algorithm (no default)")
+    sb3.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
+    sb3.add_argument("--out", required=True, metavar="DIR",
+                     help="the run's folder; one that holds a run is refused unless --force "
+                          "(no default)")
+    sb3.add_argument("--steps", type=_count(1), default=20_000, metavar="N",
+                     help="environment steps (decisions) to train for (default: 20000)")
+    sb3.add_argument("--workers", type=_count(0), default=0, metavar="N",
+                     help="environments, each in its own process; 0 = one per core "
+                          "(default: 0)")
+    sb3.add_argument("--seed", type=_seed, default=0, help="the seed (default: 0)")
+    sb3.add_argument("--force", action="store_true",
+                     help="start over in an --out that holds a run, replacing it")
+    sb3.set_defaults(run=_train_sb3)
 
     evaluation = sub.add_parser(
         "eval", help="success rates of a policy over seeded trials",

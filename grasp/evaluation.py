@@ -146,13 +146,12 @@ class RandomPolicy:
         return int(self._random() % len(actions.ACTION_NAMES))
 
 
-class GreedyPolicy:
-    """A frozen Q-function: the greedy action at the nearest stored state. Its episode ends at
-    its grasp, as a training episode does: from the first decision that earns Rq (epsilon > 0,
-    the object not leaving the palm) it keeps the action that made the grasp."""
+class KeepsItsGrasp:
+    """A learned policy (its `choose(state)`) whose episode ends at its grasp, as a training
+    episode does: from the first decision that earns Rq (epsilon > 0, the object not leaving
+    the palm) it keeps the action that made the grasp."""
 
-    def __init__(self, q, name="learned"):
-        self.q, self.name = q, name
+    def __init__(self):
         self._last = self._kept = None
 
     def reset(self, seed):
@@ -163,8 +162,19 @@ class GreedyPolicy:
             self._kept = self._last
         if self._kept is not None:
             return self._kept
-        self._last = self.q.greedy(state)
+        self._last = self.choose(state)
         return self._last
+
+
+class GreedyPolicy(KeepsItsGrasp):
+    """A frozen Q-function: the greedy action at the nearest stored state."""
+
+    def __init__(self, q, name="learned"):
+        super().__init__()
+        self.q, self.name = q, name
+
+    def choose(self, state) -> int:
+        return self.q.greedy(state)
 
 
 BASELINES = ("scripted", "random", "rules")
@@ -179,7 +189,7 @@ def rules_policy(config):
 
 def make_policy(spec: str, config=None):
     """A baseline by name (`scripted`, `random`, `rules`: the config's strategies alone) or a
-    saved policy file, frozen and greedy."""
+    saved policy, frozen: a Q-function file (greedy) or a deep-RL model (deterministic)."""
     if spec == "scripted":
         return ScriptedPolicy()
     if spec == "random":
@@ -194,7 +204,12 @@ def make_policy(spec: str, config=None):
 
     if not Path(spec).exists():
         raise PolicyFileError(f"{spec}: no such policy file; expected {', '.join(BASELINES)} "
-                              "or a policy file (.npz from grasp train)")
+                              "or a policy file (.npz from grasp train, model.zip from grasp "
+                              "train-sb3)")
+    if Path(spec).suffix == ".zip":
+        from grasp.deep_rl import DeepRLPolicy
+
+        return DeepRLPolicy.load(spec)
     q = QFunction.load(spec, expect_state_names=STATE_NAMES, expect_action_names=ACTION_NAMES)
     return GreedyPolicy(q, name=str(spec))
 

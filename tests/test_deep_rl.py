@@ -1,0 +1,81 @@
+"""The deep-RL baseline (grasp/deep_rl.py): `grasp train-sb3` trains DQN on the grasping
+environment and saves a model that `grasp eval` judges like every other policy."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+from test_command_line import grasp, one_error_line, snapshot
+
+pytest.importorskip("stable_baselines3")  # the test extra installs it: CI runs these
+
+from grasp.deep_rl import DeepRLPolicy  # noqa: E402
+from grasp.evaluation import make_policy  # noqa: E402
+from grasp.qfunction import PolicyFileError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def dqn_run(tmp_path_factory):
+    """A few hundred steps of DQN on two environment processes, through the command."""
+    folder = tmp_path_factory.mktemp("sb3")
+    result = grasp("train-sb3", "--algo", "dqn", "--steps", "240", "--workers", "2", "--out",
+                   "run", "--seed", "3", cwd=folder)
+    assert result.returncode == 0, result.stderr
+    assert "wrote run/model.zip" in result.stdout
+    return folder
+
+
+def test_a_tiny_dqn_run_saves_a_model_in_sb3s_format(dqn_run):
+    from stable_baselines3 import DQN
+
+    run = dqn_run / "run"
+    info = json.loads((run / "sb3.json").read_text())
+    assert info["algo"] == "dqn" and info["steps"] >= 240 and info["environments"] == 2
+    model = DQN.load(run / "model.zip", device="cpu")
+    assert model.action_space.n == 15 and model.observation_space.shape == (29,)
+    episodes = (run / "monitor.csv").read_text().splitlines()[2:]  # a comment, the header
+    assert len(episodes) >= 2  # 240 steps of at most 40-decision episodes on 2 environments
+    assert not list(run.glob("*.partial*"))
+
+
+def test_grasp_eval_judges_the_model_on_the_same_trials(dqn_run):
+    result = grasp("eval", "--policy", "run/model.zip", "--trials", "2", "--workers", "2",
+                   "--json", "eval.json", cwd=dqn_run)
+    assert result.returncode == 0, result.stderr
+    record = json.loads((dqn_run / "eval.json").read_text())
+    assert record["policy"] == "run/model.zip" and record["trials"] == 2
+    assert [t["trial"] for t in record["per_trial"]] == [0, 1]
+    assert all(t["error"] is None for t in record["per_trial"])
+
+
+def test_the_policy_acts_the_same_after_travelling_to_a_worker(dqn_run):
+    policy = make_policy(str(dqn_run / "run" / "model.zip"))
+    travelled = pickle.loads(pickle.dumps(policy))
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(20, 29)) * 0.05
+    chosen = [policy.choose(s) for s in states]
+    assert chosen == [travelled.choose(s) for s in states]
+    assert all(0 <= a < 15 for a in chosen)
+    # Frozen: once a decision earns Rq, the action that made the grasp is kept.
+    policy.reset(0)
+    first = policy.act(0.0, states[0])
+    assert all(policy.act(0.1 * k, s, grasped=True) == first for k, s in enumerate(states))
+
+
+def test_mistakes_are_one_line_and_write_nothing(dqn_run, tmp_path):
+    before = snapshot(dqn_run / "run")
+    line = one_error_line(grasp("train-sb3", "--algo", "dqn", "--out", "run", cwd=dqn_run),
+                          "--out run already holds a deep-RL run", "--force")
+    assert snapshot(dqn_run / "run") == before, line
+    one_error_line(grasp("train-sb3", "--algo", "sac", "--out", "x", cwd=tmp_path), "--algo")
+    one_error_line(grasp("train-sb3", "--algo", "ppo", "--steps", "0", "--out", "x",
+                         cwd=tmp_path), "--steps", "at least 1")
+    (tmp_path / "y.yaml").write_text("scene: {object: bananna}\n")
+    one_error_line(grasp("train-sb3", "--algo", "ppo", "--config", "y.yaml", "--out", "x",
+                         cwd=tmp_path), "unknown object 'bananna'")
+    assert not (tmp_path / "x").exists()
+    (tmp_path / "lone.zip").write_bytes((dqn_run / "run" / "model.zip").read_bytes())
+    with pytest.raises(PolicyFileError, match="no sb3.json beside it"):
+        DeepRLPolicy.load(tmp_path / "lone.zip")
