@@ -12,6 +12,7 @@ rollout that fits the budget.
 
 import io
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -86,10 +87,20 @@ def _algorithm(algo, venv, config: GraspConfig, steps, seed):
         return algorithm_class("dqn")("MlpPolicy", venv, gamma=gamma, seed=seed, device="cpu",
                                       target_update_interval=max(1, min(10_000, steps // 20)),
                                       learning_starts=min(100, steps // 2), verbose=0)
-    rollout = max(16, min(2048, steps // venv.num_envs))
+    rollout = ppo_rollout(steps, venv.num_envs)
+    collected = rollout * venv.num_envs
+    batch = max(b for b in range(1, 65) if collected % b == 0)  # mini-batches that fit it
     return algorithm_class("ppo")("MlpPolicy", venv, gamma=gamma, seed=seed, device="cpu",
-                                  n_steps=rollout, batch_size=min(64, rollout * venv.num_envs),
-                                  verbose=0)
+                                  n_steps=rollout, batch_size=batch, verbose=0)
+
+
+def ppo_rollout(steps, environments, longest=2048):
+    """Steps per environment in one PPO rollout: SB3's 2048 at most, and as many equal
+    rollouts as the budget needs (PPO learns in whole rollouts: 2048 on each of 2
+    environments would take a budget of 8,245 steps to 12,288)."""
+    per_environment = math.ceil(steps / environments)
+    rollouts = math.ceil(per_environment / longest)
+    return max(2, math.ceil(per_environment / rollouts))
 
 
 def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int = 0,

@@ -79,3 +79,20 @@ def test_mistakes_are_one_line_and_write_nothing(dqn_run, tmp_path):
     (tmp_path / "lone.zip").write_bytes((dqn_run / "run" / "model.zip").read_bytes())
     with pytest.raises(PolicyFileError, match="no sb3.json beside it"):
         DeepRLPolicy.load(tmp_path / "lone.zip")
+
+
+def test_ppo_learns_in_whole_rollouts_that_fit_the_budget(tmp_path):
+    from grasp.config import load_config
+    from grasp.deep_rl import ppo_rollout, train_sb3
+
+    # 8,245 steps on 2 environments: 4,123 each, in 3 rollouts of 1,375 (8,250 in all), where
+    # SB3's 2,048 would make 3 rollouts of 4,096 (12,288).
+    assert ppo_rollout(8245, 2) == 1375
+    assert ppo_rollout(4096, 2) == 2048 and ppo_rollout(240, 2) == 120
+    config = load_config()
+    config.learner.episode_time_s = 1.0
+    info = train_sb3(config, tmp_path / "ppo", "ppo", 48, workers=1, seed=1,
+                     progress=lambda line: None)
+    assert info["algo"] == "ppo" and info["steps"] == 48
+    assert make_policy(str(tmp_path / "ppo" / "model.zip")).choose(np.zeros(29) + 0.01) in \
+        range(15)
