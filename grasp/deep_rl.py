@@ -73,10 +73,11 @@ def _environment_maker(config_yaml: str):
         import torch
 
         from grasp.env import GraspEnv
-        from grasp.training import state_scales
+        from grasp.training import at_training_step, state_scales
 
         torch.set_num_threads(1)  # one core per environment process
-        config = config_from_yaml(config_yaml)
+        # Simulated as the paper's learner trains (learner.time_step_s), judged as it is.
+        config = at_training_step(config_from_yaml(config_yaml))
         return ScaledState(GraspEnv(config), state_scales(config.learner))
     return make
 

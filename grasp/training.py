@@ -124,15 +124,21 @@ def _first_line(error: Exception) -> str:
     return f"{type(error).__name__}: {text.splitlines()[0] if text else ''}"
 
 
+def at_training_step(config: GraspConfig) -> GraspConfig:
+    """The config training simulates with: the plant at `learner.time_step_s` where it is set
+    (a copy), else the config itself."""
+    if config.learner.time_step_s > 0:
+        config = copy.deepcopy(config)
+        config.plant.time_step = config.learner.time_step_s
+        validate(config)
+    return config
+
+
 class TrainingWorld:
     """The diagrams one process trains with: one driven by the learner, one by fixed actions."""
 
     def __init__(self, config: GraspConfig, source: ObjectSource = None):
-        if config.learner.time_step_s > 0:
-            config = copy.deepcopy(config)
-            config.plant.time_step = config.learner.time_step_s
-            validate(config)
-        self.config = config
+        self.config = config = at_training_step(config)
         source = source or resolve_object(config.scene.object)
         self.learner = LearnerSystem(make_qfunction(config), config.decision_period_s,
                                      learning_settings(config, config.learner.seed))
