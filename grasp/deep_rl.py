@@ -108,7 +108,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
               seed: int = 0, progress=print) -> dict:
     """Trains `algo` for `steps` environment steps on config.scene.object; writes
     DIR/model.zip (SB3's format), DIR/sb3.json (what it is and how it was trained),
-    DIR/config.yaml and DIR/monitor.csv (every episode's return and length). Returns the
+    DIR/config.yaml and DIR/monitor.csv (every episode's return, length and end). Returns the
     sb3.json record."""
     require_sb3()
     import torch
@@ -126,7 +126,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     makers = [_environment_maker(config_to_yaml(config))] * environments
     venv = SubprocVecEnv(makers, start_method="fork") if environments > 1 else \
         DummyVecEnv(makers)
-    venv = VecMonitor(venv, str(out / MONITOR))
+    venv = VecMonitor(venv, str(out / MONITOR), info_keywords=("end",))  # how each ended
     venv.seed(seed)
     torch.manual_seed(seed)
     model = _algorithm(algo, venv, config, steps, seed)

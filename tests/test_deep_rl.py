@@ -35,8 +35,11 @@ def test_a_tiny_dqn_run_saves_a_model_in_sb3s_format(dqn_run):
     assert info["algo"] == "dqn" and info["steps"] >= 240 and info["environments"] == 2
     model = DQN.load(run / "model.zip", device="cpu")
     assert model.action_space.n == 15 and model.observation_space.shape == (29,)
-    episodes = (run / "monitor.csv").read_text().splitlines()[2:]  # a comment, the header
+    lines = (run / "monitor.csv").read_text().splitlines()
+    assert lines[1].split(",") == ["r", "l", "t", "end"]
+    episodes = [line.split(",") for line in lines[2:]]
     assert len(episodes) >= 2  # 240 steps of at most 40-decision episodes on 2 environments
+    assert {e[3] for e in episodes} <= {"grasp", "knocked away", "fell", "time limit", "failed"}
     assert not list(run.glob("*.partial*"))
 
 
