@@ -226,8 +226,9 @@ class TrainingWorld:
             run.terms_sum += terms
             run.rewards.append(reward)
             _, position, _ = object_motion(object_port.Eval(context), p_com)
-            run.end = object_lost(config.learner, start_com, position)
-            if run.end is not None:
+            lost = object_lost(config.learner, start_com, position)
+            if lost is not None:
+                run.end = lost
                 return
 
     def _grasp_holds(self, context) -> bool:

@@ -268,3 +268,21 @@ def test_a_grasp_is_rewarded_only_when_it_holds_through_the_lift(tmp_path):
     result = world.run_episode(make_qfunction(config), 0, L.seed * 100003, 0)
     assert result.grasp_tests == 1 and result.end == "grasp let go"
     assert result.terms[TERM_NAMES.index("Rq")] == 0.0
+
+
+def test_an_episode_names_how_it_ended():
+    from grasp.training import object_lost
+
+    L = load_config().learner  # knocked away beyond 10 cm across; fallen 2 cm below its start
+    start = np.array([0.0, 0.0, 0.05])
+    assert object_lost(L, start, np.array([0.11, 0.0, 0.05])) == "knocked away"
+    assert object_lost(L, start, np.array([0.06, -0.06, 0.05])) is None  # 8.5 cm across
+    assert object_lost(L, start, np.array([0.0, 0.0, 0.029])) == "fell"
+    assert object_lost(L, start, np.array([0.0, 0.0, 0.031])) is None
+    # Nothing happens in 0.3 s with the palm 30 cm up: the episode runs out its time.
+    config = load_config()
+    config.learner.initiation_set = [InitiationState([0.0, 0.0, 0.30])]
+    config.learner.episode_time_s, config.learner.start_draws = 0.3, False
+    world = TrainingWorld(config)
+    result = world.run_episode(make_qfunction(config), 0, 1, 0)
+    assert result.end == "time limit" and result.error is None and len(result.decisions) == 3
