@@ -78,6 +78,8 @@ def object_lost(learner_config, start_com, com):
     if com[2] < start_com[2] - FALL_DROP_M:
         return "fell"
     return None
+
+
 # The grasp tests of `learner.grasp_test`: the evaluation's judge in brief (a 6 cm lift; then,
 # for "shake", pushes of 0.2 s along each axis).
 GRASP_TEST_SETTINGS = {"lift": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1, push_time_s=0.0),
