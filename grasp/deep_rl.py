@@ -110,7 +110,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     DIR/model.zip (SB3's format), DIR/sb3.json (what it is and how it was trained),
     DIR/config.yaml and DIR/monitor.csv (every episode's return, length and end). Returns the
     sb3.json record."""
-    require_sb3()
+    sb3 = require_sb3()
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
@@ -160,7 +160,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
             "training_wall_s": round(wall, 2), "state_names": list(STATE_NAMES),
             "action_names": list(ACTION_NAMES),
             "state_scales": [float(s) for s in state_scales(config.learner)],
-            "sb3_version": require_sb3().__version__, "torch_version": torch.__version__}
+            "sb3_version": sb3.__version__, "torch_version": torch.__version__}
     write_atomically(out / CONFIG, config_to_yaml(config))
     write_atomically(out / INFO, json.dumps(info, indent=1) + "\n")
     return info
