@@ -171,7 +171,8 @@ def _train_sb3(args):
     except RLExtraMissing:
         raise UsageError(f"train-sb3 needs Stable-Baselines3 and torch: {RL_EXTRA}") from None
     print(f"training {args.algo} on {config.scene.object} for {args.steps} steps; writing {out}")
-    info = train_sb3(config, out, args.algo, args.steps, args.workers or 0, args.seed)
+    info = train_sb3(config, out, args.algo, args.steps, args.workers or 0, args.seed,
+                     snapshot_every=args.snapshot_every)
     print(f"wrote {out}/model.zip ({info['steps']} steps on {info['environments']} "
           f"environment{'s' if info['environments'] > 1 else ''}, "
           f"{info['training_wall_s']:.0f} s); judge it with grasp eval --policy "
@@ -435,6 +436,9 @@ def make_parser():
                      help="environments, each in its own process; 0 = one per core "
                           "(default: 0)")
     sb3.add_argument("--seed", type=_seed, default=0, help="the seed (default: 0)")
+    sb3.add_argument("--snapshot-every", type=_count(0), default=0, metavar="N",
+                     help="also save the model every N steps, as "
+                          "DIR/snapshots/model_<steps>_steps.zip (default: 0, none)")
     sb3.add_argument("--force", action="store_true",
                      help="start over in an --out that holds a run, replacing it")
     sb3.set_defaults(run=_train_sb3)

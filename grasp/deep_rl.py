@@ -31,6 +31,7 @@ from grasp.state import STATE_NAMES
 ALGOS = ("dqn", "ppo")
 MODEL, INFO, CONFIG, MONITOR = "model.zip", "sb3.json", "config.yaml", "monitor.csv"
 RUN_FILES = (MODEL, INFO, CONFIG, MONITOR)
+SNAPSHOTS = "snapshots"  # DIR/snapshots/model_<steps>_steps.zip, SB3's CheckpointCallback
 RL_EXTRA = "pip install -e '.[rl]'"
 
 
@@ -105,14 +106,15 @@ def ppo_rollout(steps, environments, longest=2048):
 
 
 def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int = 0,
-              seed: int = 0, progress=print) -> dict:
+              seed: int = 0, progress=print, snapshot_every: int = 0) -> dict:
     """Trains `algo` for `steps` environment steps on config.scene.object; writes
     DIR/model.zip (SB3's format), DIR/sb3.json (what it is and how it was trained),
-    DIR/config.yaml and DIR/monitor.csv (every episode's return, length and end). Returns the
-    sb3.json record."""
+    DIR/config.yaml and DIR/monitor.csv (every episode's return, length and end). With
+    `snapshot_every` N, the model is also saved every N steps into DIR/snapshots (a learning
+    curve from one run: each is judged like the final model). Returns the sb3.json record."""
     sb3 = require_sb3()
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from grasp.training import state_scales
@@ -122,6 +124,8 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     out.mkdir(parents=True, exist_ok=True)
     for stale in RUN_FILES:
         (out / stale).unlink(missing_ok=True)
+    for stale in (out / SNAPSHOTS).glob("*.zip"):
+        stale.unlink()
     environments = max(1, min(worker_count(workers), steps))
     makers = [_environment_maker(config_to_yaml(config))] * environments
     venv = SubprocVecEnv(makers, start_method="fork") if environments > 1 else \
@@ -146,9 +150,13 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
                 self.next += max(1, steps // 10)
             return True
 
+    callbacks = [Report()]
+    if snapshot_every:  # SB3 counts its save_freq in calls, one per step of all environments
+        callbacks.append(CheckpointCallback(max(1, snapshot_every // environments),
+                                            str(out / SNAPSHOTS), name_prefix="model"))
     began = time.perf_counter()
     try:
-        model.learn(total_timesteps=steps, callback=Report())
+        model.learn(total_timesteps=steps, callback=callbacks)
     finally:
         venv.close()
     wall = time.perf_counter() - began
@@ -157,7 +165,8 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     os.replace(partial, out / MODEL)
     info = {"algo": algo, "steps": int(model.num_timesteps), "seed": seed,
             "environments": environments, "object": config.scene.object,
-            "training_wall_s": round(wall, 2), "state_names": list(STATE_NAMES),
+            "training_wall_s": round(wall, 2), "snapshot_every": snapshot_every,
+            "state_names": list(STATE_NAMES),
             "action_names": list(ACTION_NAMES),
             "state_scales": [float(s) for s in state_scales(config.learner)],
             "sb3_version": sb3.__version__, "torch_version": torch.__version__}

@@ -21,7 +21,7 @@ def dqn_run(tmp_path_factory):
     """A few hundred steps of DQN on two environment processes, through the command."""
     folder = tmp_path_factory.mktemp("sb3")
     result = grasp("train-sb3", "--algo", "dqn", "--steps", "240", "--workers", "2", "--out",
-                   "run", "--seed", "3", cwd=folder)
+                   "run", "--seed", "3", "--snapshot-every", "100", cwd=folder)
     assert result.returncode == 0, result.stderr
     assert "wrote run/model.zip" in result.stdout
     return folder
@@ -41,6 +41,11 @@ def test_a_tiny_dqn_run_saves_a_model_in_sb3s_format(dqn_run):
     assert len(episodes) >= 2  # 240 steps of at most 40-decision episodes on 2 environments
     assert {e[3] for e in episodes} <= {"grasp", "knocked away", "fell", "time limit", "failed"}
     assert not list(run.glob("*.partial*"))
+    # --snapshot-every 100 on 2 environments: saved after steps 100 and 200 (SB3 counts
+    # steps of all environments), each a model DQN.load reads
+    snapshots = sorted(p.name for p in (run / "snapshots").iterdir())
+    assert snapshots == ["model_100_steps.zip", "model_200_steps.zip"]
+    assert DQN.load(run / "snapshots" / snapshots[0], device="cpu").num_timesteps == 100
 
 
 def test_grasp_eval_judges_the_model_on_the_same_trials(dqn_run):
