@@ -235,6 +235,14 @@ def _eval_objects(args, config, policy):
     return 0
 
 
+def _standard(result) -> str:
+    rate = result["standard_shake_success_rate"]
+    if rate is None:
+        return ""
+    low, high = result["standard_shake_ci95"]
+    return f", standard shake {rate:.0%} (95% {low:.0%}–{high:.0%})"
+
+
 def _eval(args):
     import json
 
@@ -259,8 +267,8 @@ def _eval(args):
     print(f"{source.name} {args.condition}, {policy.name}: lift "
           f"{result['lift_success_rate']:.0%} (95% {result['lift_ci95'][0]:.0%}–"
           f"{result['lift_ci95'][1]:.0%}), shake {result['shake_success_rate']:.0%} (95% "
-          f"{result['shake_ci95'][0]:.0%}–{result['shake_ci95'][1]:.0%}) over "
-          f"{_plural(args.trials, 'trial')}, seed {args.seed}")
+          f"{result['shake_ci95'][0]:.0%}–{result['shake_ci95'][1]:.0%}){_standard(result)} "
+          f"over {_plural(args.trials, 'trial')}, seed {args.seed}")
     if args.json:
         write_atomically(args.json, json.dumps(result, indent=2) + "\n")
         print(f"wrote {args.json}")

@@ -232,6 +232,10 @@ class EvaluationConfig:
     # gone twice that far); then it slides free.
     moving_start_distance_m: float = 0.08
     moving_speed_m_per_s: list[float] = field(default_factory=lambda: [0.1, 0.3])
+    # The field's standard test after the judge (grasp.evaluation): from the lifted grasp,
+    # gravity off, a push along each axis for this long; 0 skips it (2 s more than doubles a
+    # trial's time).
+    standard_shake_time_s: float = 2.0
     # Trials run on this many workers (parallel; 0: one per CPU); results do not depend on it.
     workers: int = 0
 
@@ -437,6 +441,9 @@ def _validate_evaluation(e: EvaluationConfig):
             raise ConfigError(f"evaluation.{name} must be >= 0, got {getattr(e, name)}")
     for name in ("episode_time_s", "moving_start_distance_m"):
         _check_positive(f"evaluation.{name}", getattr(e, name))
+    if not (math.isfinite(e.standard_shake_time_s) and e.standard_shake_time_s >= 0):
+        raise ConfigError("evaluation.standard_shake_time_s must be a finite number >= 0 (0: "
+                          f"no standard test), got {e.standard_shake_time_s}")
     for name, top in (("mass_scale", math.inf), ("friction", 2.0),
                       ("moving_speed_m_per_s", math.inf)):
         pair = getattr(e, name)

@@ -20,6 +20,7 @@ Steps, all into DIR (default reports/demo):
 """
 
 import copy
+import dataclasses
 import json
 import math
 import os
@@ -32,9 +33,10 @@ import numpy as np
 from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
-from grasp.evaluation import (GreedyPolicy, RandomPolicy, ScriptedPolicy, deepest_penetration_m,
-                              evaluate, evaluate_objects, evaluation_pool, rules_policy,
-                              run_trial, trial_draws, trial_seed)
+from grasp.evaluation import (GreedyPolicy, JudgeSettings, RandomPolicy, ScriptedPolicy,
+                              deepest_penetration_m, evaluate, evaluate_objects,
+                              evaluation_pool, judge_settings, rules_policy, run_trial,
+                              trial_draws, trial_seed)
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
@@ -219,7 +221,8 @@ def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
             for policy_name in POLICIES:
                 trials = trials_for(policy_name, condition, demo)
                 result = evaluate(config, source, policies[policy_name], trials, demo.seed,
-                                  condition, out=lambda line: None, pool=pool)
+                                  condition, out=lambda line: None, pool=pool,
+                                  judge=demo_judge(config, condition))
                 write_atomically(eval_path(out_dir, policy_name, name, condition),
                                  json.dumps(result, indent=1) + "\n")
                 evaluations.append(result)
@@ -245,6 +248,13 @@ def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
                     {k: v for k, v in result.items() if k != "per_trial"},
                     deepest_penetration_m=deepest_penetration_m(result)))
     return evaluations, test_set_results
+
+
+def demo_judge(config, condition) -> JudgeSettings:
+    """The standard test runs at rest only: it tests the grasp, which the moving condition
+    reaches another way, and it more than doubles a trial's time."""
+    judge = judge_settings(config.evaluation)
+    return judge if condition == "static" else dataclasses.replace(judge, standard_push_time_s=0.0)
 
 
 def describe_training(config):

@@ -6,8 +6,17 @@ object is then clear of the table and held by the thumb and at least one other d
 shake succeeds when, through a push of (10 m/s² × its mass) along +x, −x, +y, −y, +z, −z in
 turn, the object stays within 2 cm and 15° of that reference and the thumb and another digit
 keep touching it.
+
+Beside it, the field's standard test, in the style of DexGraspBench's simulation test: from
+the same lifted grasp (the context saved at the reference, restored before each direction),
+with gravity off on the object, a force of (10 m/s² × its mass) along each of the six
+directions as six separate trials of 2 s; it succeeds when at the end of every one the object
+has moved less than 5 cm and turned less than 15° from the reference (DexGraspBench's current
+thresholds; its first version allowed 10 cm and any turn). DexGraspBench's hand is fixed in
+space; this one is held by its servos, so the motion is measured in the palm's frame.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +25,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import InitializeParams
 
 from grasp import actions
 from grasp.contacts import combined_friction
@@ -36,6 +46,10 @@ class JudgeSettings:
     max_turn_rad: float = math.radians(15)
     min_clearance_m: float = 0.03
     sample_period_s: float = 0.02
+    # The standard test (0 s: not run, as in training's grasp tests).
+    standard_push_time_s: float = 2.0
+    standard_max_shift_m: float = 0.05
+    standard_max_turn_rad: float = math.radians(15)
 
 
 @dataclass
@@ -46,6 +60,9 @@ class Judgement:
     worst_shift_m: float
     worst_turn_rad: float
     digits_after_lift: list
+    # The standard test: None when it was not run (a failed lift fails it unrun).
+    standard_shake_success: bool | None = None
+    standard_shake: list | None = None  # per direction: direction, shift_m, turn_rad, success
 
 
 PUSH_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
@@ -55,6 +72,47 @@ def _object_in_palm(grasp, context):
     """p_PO (the centre of mass) and R_PO, from the diagram's 29-D state."""
     state = grasp.diagram.GetOutputPort("state").Eval(context)
     return state[:3].copy(), RollPitchYaw(state[6:9]).ToRotationMatrix()
+
+
+def _pose_change(grasp, context, p_ref, R_ref):
+    """How far the object has moved (m) and turned (rad) in the palm from a reference."""
+    p, R = _object_in_palm(grasp, context)
+    return float(np.linalg.norm(p - p_ref)), \
+        float(RotationMatrix(R_ref.inverse() @ R).ToAngleAxis().angle())
+
+
+def _push_on_object(grasp, force_W):
+    push = ExternallyAppliedSpatialForce()
+    push.body_index = grasp.object_body.index()
+    push.p_BoBq_B = grasp.object_body.default_com()
+    push.F_Bq_W = SpatialForce(tau=[0, 0, 0], f=np.asarray(force_W, dtype=float))
+    return push
+
+
+def standard_shake(grasp, simulator, saved, settings: JudgeSettings) -> list:
+    """The field's standard test from the lifted grasp `saved` (a context): per direction,
+    restored, gravity cancelled on the object, pushed for `standard_push_time_s`; returns
+    one record per direction."""
+    context = simulator.get_mutable_context()
+    force_port = grasp.diagram.GetInputPort("external_forces")
+    plant_context = grasp.plant.GetMyContextFromRoot(saved)
+    mass = grasp.object_body.get_mass(plant_context)
+    weight_W = mass * grasp.plant.gravity_field().gravity_vector()
+    p_ref, R_ref = _object_in_palm(grasp, saved)
+    quiet = InitializeParams(suppress_initialization_events=True)
+    results = []
+    for direction in PUSH_DIRECTIONS:
+        context.SetTimeStateAndParametersFrom(saved)
+        push = settings.push_accel_m_per_s2 * mass * np.array(direction, dtype=float)
+        force_port.FixValue(context, [_push_on_object(grasp, push - weight_W)])
+        simulator.Initialize(quiet)
+        simulator.AdvanceTo(context.get_time() + settings.standard_push_time_s)
+        shift, turn = _pose_change(grasp, context, p_ref, R_ref)
+        results.append({"direction": list(direction), "shift_m": shift, "turn_rad": turn,
+                        "success": shift < settings.standard_max_shift_m
+                        and turn < settings.standard_max_turn_rad})
+    force_port.FixValue(context, [])
+    return results
 
 
 def _held(digits):
@@ -85,31 +143,32 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings(),
     clearance, digits = sample.object_clearance_m, sorted(sample.object_digits)
     lift_success = clearance >= settings.min_clearance_m and _held(sample.object_digits)
     p_ref, R_ref = _object_in_palm(grasp, context)
+    lifted = context.Clone() if lift_success and settings.standard_push_time_s > 0 else None
     mass = grasp.object_body.get_mass(grasp.plant.GetMyContextFromRoot(context))
     worst_shift, worst_turn, shake_success = 0.0, 0.0, lift_success
     # Pushes cannot make a failed lift a success: they are skipped then (a quarter the time).
     for direction in PUSH_DIRECTIONS if lift_success else ():
-        push = ExternallyAppliedSpatialForce()
-        push.body_index = grasp.object_body.index()
-        push.p_BoBq_B = grasp.object_body.default_com()
-        push.F_Bq_W = SpatialForce(tau=[0, 0, 0], f=settings.push_accel_m_per_s2 * mass
-                                   * np.array(direction, dtype=float))
-        force_port.FixValue(context, [push])
+        force_port.FixValue(context, [_push_on_object(
+            grasp, settings.push_accel_m_per_s2 * mass * np.array(direction, dtype=float))])
         end = context.get_time() + settings.push_time_s
         while context.get_time() < end - 1e-9:
             simulator.AdvanceTo(min(end, context.get_time() + settings.sample_period_s))
-            p, R = _object_in_palm(grasp, context)
-            shift = float(np.linalg.norm(p - p_ref))
-            turn = float(RotationMatrix(R_ref.inverse() @ R).ToAngleAxis().angle())
+            shift, turn = _pose_change(grasp, context, p_ref, R_ref)
             worst_shift, worst_turn = max(worst_shift, shift), max(worst_turn, turn)
             touching = probe.sample(context, 0, "hold").object_digits
             if shift > settings.max_shift_m or turn > settings.max_turn_rad \
                     or not _held(touching):
                 shake_success = False
     force_port.FixValue(context, [])
+    standard = None
+    if settings.standard_push_time_s > 0:
+        standard = standard_shake(grasp, simulator, lifted, settings) if lifted else []
     return Judgement(lift_success=lift_success, shake_success=shake_success,
                      clearance_after_lift_m=clearance, worst_shift_m=worst_shift,
-                     worst_turn_rad=worst_turn, digits_after_lift=digits)
+                     worst_turn_rad=worst_turn, digits_after_lift=digits,
+                     standard_shake_success=None if standard is None
+                     else bool(standard) and all(d["success"] for d in standard),
+                     standard_shake=standard)
 
 
 # --- evaluating a policy over seeded trials ---------------------------------------------
@@ -402,14 +461,17 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
         record.update(epsilon_at_end=float(epsilon_port.Eval(live)[0]),
                       segments_in_contact=int(grasp.diagram.GetOutputPort(
                           "segments_in_contact").Eval(live)[0]))
+        if recorder is not None:  # a recording runs on in time; the standard test rewinds
+            judge_settings = dataclasses.replace(judge_settings, standard_push_time_s=0.0)
         verdict = judge_grasp(grasp, simulator, judge_settings)
         record.update(lift_success=verdict.lift_success, shake_success=verdict.shake_success,
                       worst_shift_m=verdict.worst_shift_m, worst_turn_rad=verdict.worst_turn_rad,
-                      error=None)
+                      standard_shake_success=verdict.standard_shake_success,
+                      standard_shake=verdict.standard_shake, error=None)
     except Exception as e:  # noqa: BLE001: whatever a trial raises fails that trial alone
         text = str(e).strip()
-        record.update(lift_success=False, shake_success=False,
-                      error=f"{type(e).__name__}: {text.splitlines()[0] if text else ''}")
+        record.update(lift_success=False, shake_success=False, standard_shake_success=False,
+                      standard_shake=[], error=f"{type(e).__name__}: {text.splitlines()[0] if text else ''}")
         record.setdefault("epsilon_at_end", 0.0)
         record.setdefault("segments_in_contact", 0)
     finally:
@@ -434,15 +496,20 @@ class EvaluationWorld:
         from grasp.objects import source_on_this_machine
         from pydrake.systems.analysis import Simulator
 
-        source, policy, trial, draw, seed, condition = job
+        source, policy, trial, draw, seed, condition, judge = job
         if source not in self.diagrams:
             grasp = make_grasp_diagram(self.config, source_on_this_machine(source))
             self.diagrams[source] = (grasp, Simulator(grasp.diagram))
         grasp, simulator = self.diagrams[source]
         record = run_trial(grasp, simulator, policy, draw, self.config.evaluation, seed,
-                           condition)
+                           condition, judge_settings=judge)
         record["trial"] = trial
         return record
+
+
+def judge_settings(ranges) -> JudgeSettings:
+    """The judge of an evaluation with these settings (the standard test's length)."""
+    return JudgeSettings(standard_push_time_s=ranges.standard_shake_time_s)
 
 
 def _evaluation_key(config) -> str:
@@ -503,11 +570,11 @@ def training_draw(seed, episode, ranges) -> TrialDraw:
 
 
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
-             out=print, pool=None):
+             out=print, pool=None, judge: JudgeSettings | None = None):
     """Success rates with Wilson intervals and the per-trial records. Trial k's draws and
     seed depend only on (seed, k): the result is the same with any number of workers and on
     any backend. `pool` (from `evaluation_pool(config)`) runs the trials; without one, this
-    evaluation opens its own."""
+    evaluation opens its own. `judge`: by default, `judge_settings(config.evaluation)`."""
     from grasp.objects import portable_source
 
     ranges = config.evaluation
@@ -515,7 +582,8 @@ def evaluate(config, source, policy, trials, seed, condition="static", workers=N
     if pool is not None and getattr(pool, "evaluation_key", None) != _evaluation_key(config):
         raise ValueError("evaluate: the pool was opened for another config")
     traveling = portable_source(source)
-    jobs = [(traveling, policy, k, draw, trial_seed(seed, k), condition)
+    judge = judge or judge_settings(ranges)
+    jobs = [(traveling, policy, k, draw, trial_seed(seed, k), condition, judge)
             for k, draw in enumerate(trial_draws(seed, trials, ranges))]
     records = []
     with _pool_or_new(pool, config, workers, trials) as running:
@@ -557,19 +625,27 @@ def summary_row(result) -> str:
         low, high = result[f"{key}_ci95"]
         return f"{result[f'{key}_success_rate']:4.0%} ({low:.0%}-{high:.0%})"
     failed = f"  {result['failed_simulations']} failed" if result["failed_simulations"] else ""
+    standard = "" if result.get("standard_shake_success_rate") is None else \
+        f"standard {rate('standard_shake'):15s} "
     return (f"{result['object']:14s} lift {rate('lift'):15s} shake {rate('shake'):15s} "
-            f"deepest {1000 * deepest_penetration_m(result):4.1f} mm{failed}")
+            f"{standard}deepest {1000 * deepest_penetration_m(result):4.1f} mm{failed}")
 
 
 def summary_table(results) -> str:
     """A text table of per-object results, and their mean."""
-    lines = [f"{'object':14s} {'lift (95%)':20s} {'shake (95%)':21s} penetration"]
+    standard = any(r.get("standard_shake_success_rate") is not None for r in results)
+    lines = [f"{'object':14s} {'lift (95%)':20s} {'shake (95%)':21s} "
+             f"{'standard shake (95%)':24s}penetration" if standard else
+             f"{'object':14s} {'lift (95%)':20s} {'shake (95%)':21s} penetration"]
     lines += [summary_row(r) for r in results]
     if results:
         lift = sum(r["lift_success_rate"] for r in results) / len(results)
         shake = sum(r["shake_success_rate"] for r in results) / len(results)
+        judged = [r["standard_shake_success_rate"] for r in results
+                  if r.get("standard_shake_success_rate") is not None]
+        mean_standard = f"standard {np.mean(judged):4.0%}{'':11s} " if standard else ""
         lines.append(f"{'mean':14s} lift {lift:4.0%}{'':11s} shake {shake:4.0%}{'':11s} "
-                     f"deepest {1000 * max(deepest_penetration_m(r) for r in results):4.1f} mm")
+                     f"{mean_standard}deepest {1000 * max(deepest_penetration_m(r) for r in results):4.1f} mm")
     return "\n".join(lines)
 
 
@@ -577,6 +653,10 @@ def summarize(records, object_name, policy_name, condition, seed, ranges):
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
+    # The standard test, over the trials that ran it (all of an evaluation's; none of a
+    # recorded trial's or training's); a failed lift fails it.
+    judged = [r["standard_shake_success"] for r in records
+              if r.get("standard_shake_success") is not None]
     ranges_out = {"palm_start_from_top_m": list(ranges.palm_start_from_top_m),
                   "palm_across_m": ranges.palm_across_m, "palm_height_m": ranges.palm_height_m,
                   "yaw_rad": [-math.pi, math.pi], "mass_scale": list(ranges.mass_scale),
@@ -590,5 +670,9 @@ def summarize(records, object_name, policy_name, condition, seed, ranges):
             "shake_success_rate": shakes / trials if trials else 0.0,
             "lift_ci95": list(wilson_interval(lifts, trials)),
             "shake_ci95": list(wilson_interval(shakes, trials)),
+            "standard_shake_trials": len(judged),
+            "standard_shake_success_rate": sum(judged) / len(judged) if judged else None,
+            "standard_shake_ci95": list(wilson_interval(sum(judged), len(judged)))
+            if judged else None,
             "failed_simulations": sum(1 for r in records if r.get("error")),
             "ranges": ranges_out, "per_trial": records}

@@ -185,10 +185,19 @@ def _results_table(evaluations, targets):
         rows.append(f"<tr><td>{html.escape(e['object'])}</td><td>{e['condition']}</td>"
                     f"<td>{html.escape(e['policy'])}</td><td>{e['trials']}{failed}</td>"
                     f"<td>{_percent(e['lift_success_rate'], e['lift_ci95'])}</td>"
-                    f"<td>{_percent(e['shake_success_rate'], e['shake_ci95'])}</td>{verdict}</tr>")
+                    f"<td>{_percent(e['shake_success_rate'], e['shake_ci95'])}</td>"
+                    f"<td>{_standard_shake(e)}</td>{verdict}</tr>")
     return ("<table><tr><th>object</th><th>condition</th><th>policy</th><th>trials</th>"
             "<th>lift success (95% interval)</th><th>shake success (95% interval)</th>"
-            "<th>target</th></tr>\n" + "\n".join(rows) + "\n</table>")
+            "<th title='the field&#39;s standard test: gravity off, 10 m/s² × mass along each "
+            "axis for 2 s from the lifted grasp; under 5 cm and 15°'>standard shake "
+            "(95% interval)</th><th>target</th></tr>\n" + "\n".join(rows) + "\n</table>")
+
+
+def _standard_shake(evaluation):
+    """The standard test's rate, or a dash where it was not run (the moving condition)."""
+    rate = evaluation.get("standard_shake_success_rate")
+    return "–" if rate is None else _percent(rate, evaluation["standard_shake_ci95"])
 
 
 def _test_set_table(rows):

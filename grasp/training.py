@@ -82,9 +82,13 @@ def object_lost(learner_config, start_com, com):
 
 # The grasp tests of `learner.grasp_test`: the evaluation's judge in brief (a 6 cm lift; then,
 # for "shake", pushes of 0.2 s along each axis).
-GRASP_TEST_SETTINGS = {"lift": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1, push_time_s=0.0),
-                       "shake": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1,
-                                              push_time_s=0.2)}
+GRASP_TEST_SETTINGS = {
+    "lift": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1, push_time_s=0.0,
+                          standard_push_time_s=0.0),
+    "shake": JudgeSettings(lift_time_s=0.5, settle_time_s=0.1, push_time_s=0.2,
+                           standard_push_time_s=0.0)}
+# Validation judges as the evaluation does, but for the standard test (12 s more a trial).
+VALIDATION_JUDGE = JudgeSettings(standard_push_time_s=0.0)
 
 
 @dataclass
@@ -299,7 +303,7 @@ class TrainingWorld:
     def validation_job(self, job):
         q, trial, draw, seed = job
         record = run_trial(self.fixed, self.fixed_simulator, GreedyPolicy(q), draw,
-                           self.config.evaluation, seed)
+                           self.config.evaluation, seed, judge_settings=VALIDATION_JUDGE)
         return dict(record, trial=trial)
 
 

@@ -161,6 +161,16 @@ def test_a_finger_action_without_its_posture_is_named():
         validate(config)
 
 
+@pytest.mark.parametrize("seconds", [-1.0, float("inf")])
+def test_a_standard_test_that_could_not_end_is_named(seconds):
+    from grasp.config import validate
+    config = load_config()
+    config.evaluation.standard_shake_time_s = seconds
+    with pytest.raises(ConfigError, match="evaluation.standard_shake_time_s must be a finite "
+                                          "number >= 0"):
+        validate(config)
+
+
 def test_the_installed_command_exits_2_on_bad_input():
     result = subprocess.run([sys.executable, "-m", "grasp.cli", "simulate", "--actions",
                              "wiggle:0.1"], capture_output=True, text=True)

@@ -1,10 +1,12 @@
 """The grasp judge: lift and shake, and the Wilson interval of a success rate."""
 
+import numpy as np
 import pytest
 
 from grasp.config import load_config
 from grasp.diagram import make_grasp_diagram
-from grasp.evaluation import judge_grasp
+from grasp.evaluation import PUSH_DIRECTIONS, JudgeSettings, judge_grasp, standard_shake
+from grasp.significance import wilson_interval
 from grasp.simulate import parse_action_sequence, run_sequence
 
 
@@ -29,9 +31,84 @@ def test_a_scripted_grasp_survives_the_lift_and_the_pushes(name, yaw):
     assert result.worst_shift_m < 0.02 and result.worst_turn_rad < 0.26
 
 
+class WatchedSimulator:
+    """A simulator that notes the full state at each Initialize: the standard test restores
+    the lifted grasp and initializes once per direction."""
+
+    def __init__(self, simulator):
+        self.simulator, self.starts = simulator, []
+
+    def get_mutable_context(self):
+        return self.simulator.get_mutable_context()
+
+    def AdvanceTo(self, t):
+        return self.simulator.AdvanceTo(t)
+
+    def Initialize(self, *params):
+        context = self.simulator.get_context()
+        self.starts.append((context.get_time(),
+                            context.get_continuous_state_vector().CopyToVector(),
+                            np.concatenate([context.get_discrete_state(k).value()
+                                            for k in range(context.num_discrete_state_groups())])))
+        return self.simulator.Initialize(*params)
+
+
+def test_the_standard_tests_six_directions_each_start_from_the_lifted_grasp():
+    from pydrake.systems.analysis import Simulator
+
+    config = load_config()
+    config.scene.object_yaw_rad = 0.7
+    grasp = make_grasp_diagram(config)
+    simulator = WatchedSimulator(Simulator(grasp.diagram))
+    run_sequence(grasp, parse_action_sequence("approach:1.5,close:0.8"),
+                 simulator=simulator.simulator)
+    settings = JudgeSettings()
+    result = judge_grasp(grasp, simulator, settings)
+    assert result.lift_success
+    # Restored after the lift and settle (2.3 s + 1.3 s), before the judge's 3 s of pushes.
+    assert len(simulator.starts) == 6
+    first_time, first_x, first_discrete = simulator.starts[0]
+    assert first_time == pytest.approx(2.3 + settings.lift_time_s + settings.settle_time_s)
+    for time, x, discrete in simulator.starts[1:]:
+        assert time == first_time
+        np.testing.assert_array_equal(x, first_x)
+        np.testing.assert_array_equal(discrete, first_discrete)
+    assert [d["direction"] for d in result.standard_shake] == [list(d) for d in PUSH_DIRECTIONS]
+    # Each push moved the object a little (the grasp is not rigid) and the grip held it.
+    assert all(0 < d["shift_m"] < 0.01 and d["turn_rad"] < 0.26 for d in result.standard_shake)
+    assert result.standard_shake_success
+
+
+def test_the_standard_test_cancels_gravity_as_worked_by_hand():
+    """A free box far from the hand: with gravity cancelled, each 10 m/s² push moves it
+    a t² / 2 (5 cm in 0.1 s; at a 1 ms step, a h² n(n + 1) / 2 = 5.05 cm) along its axis and
+    turns it not at all. Gravity left on would drop it 4.9 cm more (7 cm along x, 9.9 cm
+    along -z)."""
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    grasp = make_grasp_diagram(load_config())
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = grasp.plant.GetMyMutableContextFromRoot(context)
+    grasp.plant.SetFreeBodyPose(plant_context, grasp.object_body,
+                                RigidTransform([0.4, 0.4, 0.6]))
+    grasp.diagram.GetInputPort("action").FixValue(context, [0.0])
+    grasp.diagram.GetInputPort("external_forces").FixValue(context, [])
+    saved = context.Clone()
+    for seconds, expected, held in ((0.1, 0.0505, False), (0.04, 0.0082, True)):
+        pushes = standard_shake(grasp, simulator, saved, JudgeSettings(
+            standard_push_time_s=seconds))
+        for push in pushes:
+            assert push["shift_m"] == pytest.approx(expected, rel=1e-3)
+            assert push["turn_rad"] < 1e-6
+            assert push["success"] is held  # within 5 cm, or not
+
+
 def test_an_open_hand_lifts_nothing():
     result = judged("box", "approach:1.5,open:0.3")
     assert not result.lift_success and not result.shake_success
+    assert result.standard_shake_success is False and result.standard_shake == []
     assert result.clearance_after_lift_m < 0.01
 
 
@@ -46,14 +123,22 @@ def test_eval_command_writes_its_schema(tmp_path, capsys):
                  "--seed", "3", "--json", str(out), "--config", str(grippy)]) == 0
     result = json.loads(out.read_text())
     for key in ("object", "trials", "seed", "lift_success_rate", "shake_success_rate",
-                "lift_ci95", "shake_ci95", "per_trial", "ranges"):
+                "lift_ci95", "shake_ci95", "per_trial", "ranges", "standard_shake_trials",
+                "standard_shake_success_rate", "standard_shake_ci95"):
         assert key in result
     assert result["trials"] == 2 and len(result["per_trial"]) == 2
     for record in result["per_trial"]:
         for key in ("lift_success", "shake_success", "epsilon_at_end", "time_to_grasp_s",
-                    "segments_in_contact", "deepest_penetration_m"):
+                    "segments_in_contact", "deepest_penetration_m", "standard_shake_success"):
             assert key in record
+        assert len(record["standard_shake"]) == 6
+        assert record["standard_shake_success"] == all(d["success"]
+                                                       for d in record["standard_shake"])
     assert result["lift_success_rate"] == 1.0  # the script grasps the box
+    assert result["standard_shake_trials"] == 2
+    held = sum(r["standard_shake_success"] for r in result["per_trial"])
+    assert result["standard_shake_success_rate"] == held / 2
+    assert result["standard_shake_ci95"] == list(wilson_interval(held, 2))
     # One seed, one result.
     again = tmp_path / "again.json"
     main(["eval", "--policy", "scripted", "--trials", "2", "--seed", "3", "--json", str(again),
