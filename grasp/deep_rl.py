@@ -115,6 +115,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     sb3 = require_sb3()
     import torch
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from grasp.training import state_scales
@@ -134,6 +135,9 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     venv.seed(seed)
     torch.manual_seed(seed)
     model = _algorithm(algo, venv, config, steps, seed)
+    # SB3's default logger makes an empty folder in the system's temporary folder each run;
+    # this run's record is monitor.csv and sb3.json.
+    model.set_logger(Logger(folder=None, output_formats=[]))
 
     class Report(BaseCallback):
         def __init__(self):

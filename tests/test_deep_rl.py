@@ -3,6 +3,7 @@ environment and saves a model that `grasp eval` judges like every other policy."
 
 import json
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,11 +20,16 @@ from grasp.qfunction import PolicyFileError  # noqa: E402
 @pytest.fixture(scope="module")
 def dqn_run(tmp_path_factory):
     """A few hundred steps of DQN on two environment processes, through the command."""
+    import tempfile
+
     folder = tmp_path_factory.mktemp("sb3")
+    scratch = Path(tempfile.gettempdir())
+    before = set(scratch.glob("SB3-*"))
     result = grasp("train-sb3", "--algo", "dqn", "--steps", "240", "--workers", "2", "--out",
                    "run", "--seed", "3", "--snapshot-every", "100", cwd=folder)
     assert result.returncode == 0, result.stderr
     assert "wrote run/model.zip" in result.stdout
+    assert set(scratch.glob("SB3-*")) == before  # no logger folder left behind
     return folder
 
 
