@@ -52,6 +52,20 @@ def hand_body_map(plant, hand_instance):
     return {plant.GetBodyByName(name, hand_instance).index(): name for name in hand.HAND_BODIES}
 
 
+HAND_PARTS = ("palm",) + hand.DIGITS
+
+
+def normal_force_by_part(contacts) -> dict:
+    """{palm or digit: the sum of its contacts' forces along their normals (N)}, for the parts
+    that touch: how hard each presses on what it touches (nhat points into the other body and
+    f_W is the force on it, so pressing is positive)."""
+    pressing = {}
+    for c in contacts:
+        part = c.segment.split("_")[0]
+        pressing[part] = pressing.get(part, 0.0) + float(np.dot(c.f_W, c.nhat_W))
+    return pressing
+
+
 def digits_touching(contacts, other_name):
     """The set of digits (thumb, index, ...) with a segment touching `other_name`."""
     return {c.segment.split("_")[0] for c in contacts

@@ -58,6 +58,9 @@ class Sample:
     object_segments: set  # hand bodies touching the object
     max_object_depth_m: float
     max_table_depth_m: float
+    # How hard each part of the hand (palm, thumb, index, ...) presses on the object: the sum
+    # of its contact forces along their normals, N.
+    pressing_N: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -122,7 +125,8 @@ class GraspProbe:
             object_digits=contacts.digits_touching(touching, self.object_name),
             object_segments={c.segment for c in on_object},
             max_object_depth_m=max([c.depth_m for c in on_object], default=0.0),
-            max_table_depth_m=max([c.depth_m for c in on_table], default=0.0))
+            max_table_depth_m=max([c.depth_m for c in on_table], default=0.0),
+            pressing_N=contacts.normal_force_by_part(on_object))
 
 
 def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None,
@@ -166,6 +170,9 @@ def held_grasp_summary(result):
         "max_object_depth_m": max(s.max_object_depth_m for s in result.samples),
         "max_table_depth_m": max(s.max_table_depth_m for s in result.samples),
         "hold_object_depth_m": max((s.max_object_depth_m for s in hold), default=0.0),
+        # The mean through the hold of how hard each part presses on the object (N).
+        "pressing_N": {part: float(np.mean([s.pressing_N.get(part, 0.0) for s in hold]))
+                       for part in contacts.HAND_PARTS} if hold else {},
     }
 
 
@@ -193,6 +200,12 @@ def describe(result: SequenceResult) -> str:
                 sums = rows[:, :6].sum(axis=0)
                 lines.append(f"   {index + 1}. {name:9s} " + "  ".join(f"{v:7.3f}" for v in sums)
                              + f"  {rows[:, 6].max():7.4f}")
+    if result.samples:
+        last = result.samples[-1]
+        pressing = ", ".join(f"{part} {last.pressing_N[part]:.2f}" for part in contacts.HAND_PARTS
+                             if part in last.pressing_N)
+        lines.append(f"pressing on the object at t = {last.time_s:.2f} s (normal force, N): "
+                     f"{pressing or 'nothing'}")
     deepest = max((max(s.max_object_depth_m, s.max_table_depth_m) for s in result.samples),
                   default=0.0)
     lines.append(f"deepest hand penetration {1000 * deepest:.2f} mm; {result.plant_steps} plant "

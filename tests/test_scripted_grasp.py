@@ -33,6 +33,52 @@ def test_scripted_grasp_lifts_and_holds(name, yaw):
     assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
     assert summary["max_object_depth_m"] <= 0.002
     assert summary["max_table_depth_m"] <= 0.002
+    # The thumb and another digit press on it through the hold.
+    pressing = summary["pressing_N"]
+    assert pressing["thumb"] > 0.5
+    assert max(pressing[d] for d in ("index", "middle", "ring", "little")) > 0.5
+
+
+def test_the_hands_contact_forces_carry_the_held_objects_weight():
+    """Held still in the air, the object's weight is carried by the hand alone: the sum of
+    the hand's contact forces on it is m g upward, and each part presses (positive normal
+    force) with no contact outside its friction cone."""
+    from pydrake.systems.analysis import Simulator
+
+    from grasp.contacts import combined_friction, normal_force_by_part
+    from grasp.simulate import GraspProbe
+
+    config = load_config()
+    grasp = make_grasp_diagram(config)
+    simulator = Simulator(grasp.diagram)
+    run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP), simulator=simulator)
+    context = simulator.get_context()
+    on_object = [c for c in GraspProbe(grasp).contacts(context) if c.other == "box"]
+    mass = grasp.object_body.get_mass(grasp.plant.GetMyContextFromRoot(context))
+    weight_W = mass * grasp.plant.gravity_field().gravity_vector()
+    total = np.sum([c.f_W for c in on_object], axis=0)
+    np.testing.assert_allclose(total, -weight_W, atol=0.03 * np.linalg.norm(weight_W))
+    assert all(v > 0 for v in normal_force_by_part(on_object).values())
+    inspector = grasp.scene_graph.model_inspector()
+    for c in on_object:
+        normal = np.dot(c.f_W, c.nhat_W)
+        tangential = np.linalg.norm(c.f_W - normal * c.nhat_W)
+        mu = combined_friction(inspector, c.hand_geometry, c.other_geometry)
+        assert tangential <= 1.01 * mu * normal
+
+
+def test_pressing_sums_each_parts_forces_along_their_normals():
+    from grasp.contacts import HandContact, normal_force_by_part
+
+    def contact(segment, f, n):
+        return HandContact(segment, "box", np.zeros(3), np.array(n, float), np.array(f, float),
+                           0.001, None, None)
+    contacts = [contact("thumb_3", [3, 0, 4], [0, 0, 1]),   # 4 N along the normal
+                contact("thumb_2", [0, 2, 0], [0, 1, 0]),   # 2 N
+                contact("index_3", [1, 1, 0], [0.6, 0.8, 0]),  # 0.6 + 0.8 = 1.4 N
+                contact("palm", [0, 0, -1], [0, 0, -1])]    # 1 N
+    assert normal_force_by_part(contacts) == pytest.approx({"thumb": 6.0, "index": 1.4,
+                                                            "palm": 1.0})
 
 
 def test_one_configuration_gives_one_result():
