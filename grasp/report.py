@@ -383,6 +383,94 @@ RUNS = {"learned": ("episodes.jsonl", "validation.jsonl"),
         "learned-alone": ("episodes_alone.jsonl", "validation_alone.jsonl")}
 
 
+# --- the optional deep-RL section ----------------------------------------------------------
+SB3_FOLDER = "sb3"  # DIR/sb3/<name>/: a grasp train-sb3 run, judged into DIR/sb3/<name>/eval
+SB3_COLOURS = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2")
+
+
+def read_monitor(path: Path) -> list:
+    """The episodes of an SB3 monitor.csv (after its '#' line): return r, length l, wall t
+    since the start, and how each ended."""
+    import csv
+
+    lines = path.read_text(encoding="utf-8").splitlines()
+    rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
+    return [{"r": float(r["r"]), "l": int(r["l"]), "t": float(r["t"]), "end": r.get("end", "")}
+            for r in rows]
+
+
+def grasp_share_by_decisions(lengths, grasped, window=50):
+    """(decisions simulated by the end of each episode, the share of the last `window`
+    episodes that ended in a grasp)."""
+    grasped = [bool(g) for g in grasped]
+    return (np.cumsum(lengths).tolist(),
+            [float(np.mean(grasped[max(0, k + 1 - window):k + 1])) for k in range(len(grasped))])
+
+
+def deep_rl_runs(run: Path) -> list:
+    """[(name, sb3.json, episodes, eval summary or None)] of DIR/sb3/*, by name."""
+    found = []
+    for info_path in sorted((run / SB3_FOLDER).glob("*/sb3.json")):
+        folder = info_path.parent
+        evaluation = folder / "eval" / "summary.json"
+        found.append((folder.name, _read_json(info_path),
+                      read_monitor(folder / "monitor.csv") if (folder / "monitor.csv").exists()
+                      else [], _read_json(evaluation) if evaluation.exists() else None))
+    return found
+
+
+def _deep_rl_section(run: Path, summary, logs) -> str:
+    """Where DIR/sb3 holds deep-RL runs: against the paper's learner, by simulated decisions
+    and training wall time, and judged on the same draws."""
+    runs = deep_rl_runs(run)
+    if not runs:
+        return ""
+    static = {(e["policy"], e["object"]): e for e in summary["evaluations"]
+              if e["condition"] == "static"}
+    objects = list(dict.fromkeys(e["object"] for e in summary["evaluations"]))
+    wall = {"learned": summary["timing"].get("training_s"),
+            "learned-alone": summary["timing"].get("training_alone_s")}
+
+    def cells(results):
+        return "".join(
+            f"<td>{100 * r['lift_success_rate']:.0f}% / {100 * r['shake_success_rate']:.0f}%"
+            f"</td>" if r else "<td>–</td>" for r in results)
+    rows = []
+    for name, episodes in logs.items():
+        rows.append(f"<tr><td>{html.escape(name)} (the paper's learner"
+                    f"{', with the rules' if name == 'learned' else ''})</td>"
+                    f"<td>{sum(e['length'] for e in episodes):,}</td>"
+                    f"<td>{wall.get(name) or 0:.0f}</td>"
+                    f"{cells([static.get((name, o)) for o in objects])}</tr>")
+    series = [(name, *grasp_share_by_decisions([e["length"] for e in episodes],
+                                               [e["grasped"] for e in episodes]),
+               RUN_COLOURS[name][0]) for name, episodes in logs.items() if episodes]
+    for k, (name, info, episodes, evaluation) in enumerate(runs):
+        judged = {r["object"]: r for r in evaluation} if evaluation else {}
+        rows.append(f"<tr><td>{html.escape(name)} ({html.escape(info['algo'].upper())}, "
+                    f"{info['environments']} environments)</td><td>{info['steps']:,}</td>"
+                    f"<td>{info['training_wall_s']:.0f}</td>"
+                    f"{cells([judged.get(o) for o in objects])}</tr>")
+        if episodes and all(e["end"] for e in episodes):  # older runs did not log the end
+            series.append((name, *grasp_share_by_decisions(
+                [e["l"] for e in episodes], [e["end"] == "grasp" for e in episodes]),
+                SB3_COLOURS[k % len(SB3_COLOURS)]))
+    write_atomically(run / "deep_rl.svg", svg_plot(
+        series, "simulated decisions", "share of the last 50 that grasped",
+        "Training episodes ending in a grasp, by decisions simulated", y_range=(0.0, 1.0)))
+    head = "".join(f"<th>{html.escape(o)} lift / shake</th>" for o in objects)
+    return f"""<h2>Against deep RL</h2>
+<p>Deep-RL baselines trained with <code>grasp train-sb3</code> into {SB3_FOLDER}/&lt;name&gt;
+and judged with <code>grasp eval --objects ... --out {SB3_FOLDER}/&lt;name&gt;/eval</code>; to
+compare on the same draws, judge them with this demo's trials and seed. Decisions are the
+training episodes' (the learner's value iteration and validation are not counted); wall
+times are training's, measured where each ran.</p>
+<table><tr><th>policy</th><th>simulated decisions</th><th>training wall s</th>{head}</tr>
+{"".join(rows)}
+</table>
+<p><img src="deep_rl.svg" alt="training episodes ending in a grasp, by decisions"></p>"""
+
+
 def _write_report(run: Path) -> Path:
     summary = _read_json(run / "summary.json")
     logs = {name: read_episodes(run / log) for name, (log, _) in RUNS.items()}
@@ -428,7 +516,10 @@ def _write_report(run: Path) -> Path:
 finger targets and the palm lifts for 1 s: <b>lift success</b> means the object is then at
 least 3 cm clear of the table, held by the thumb and another digit. <b>Shake success</b> means
 it then stays within 2 cm and 15° of its pose in the palm, thumb and another digit on it,
-through pushes of 10 m/s² × its mass along +x, −x, +y, −y, +z, −z (0.5 s each). Intervals are
+through pushes of 10 m/s² × its mass along +x, −x, +y, −y, +z, −z (0.5 s each). <b>Standard
+shake</b> is the field's standard test (DexGraspBench's): from the same lifted grasp, gravity
+off, the same push along each axis as six separate 2 s trials; under 5 cm and 15° in all six
+(run at rest only). Intervals are
 Wilson 95% intervals. Policies, all on the same draws: <i>learned</i> is the frozen greedy
 policy trained on the box with the strategy rules; <i>learned-alone</i> the same training with
 no rules at all (the paper's learner alone); <i>rules</i> the strategy rules alone, untrained;
@@ -442,6 +533,7 @@ the wrist; <i>random</i> picks a basis action uniformly at every decision.</p>
 its grasp succeeds and the other's fails, lost the other way round; the p-value is the exact
 two-sided sign test (McNemar's) on the won and lost draws.</p>
 {_comparisons_table(comparisons) if comparisons else "<p>(no comparisons in this run)</p>"}
+{_deep_rl_section(run, summary, {k: v for k, v in logs.items() if v})}
 <h2>Recordings</h2>
 <p>Meshcat recordings of a trial of the learned policy on each object at rest, and of one
 sliding toward the hand: the episode, then the lift and the pushes. Drag to orbit; the

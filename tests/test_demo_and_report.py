@@ -67,6 +67,9 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     for e in summary["evaluations"]:
         on_moving = e["condition"] == "moving" and e["policy"] != "learned"
         assert e["trials"] == (1 if on_moving else 2)
+        # The standard test at rest only; a dash in the report where it did not run.
+        assert e["standard_shake_trials"] == (e["trials"] if e["condition"] == "static" else 0)
+        assert (e["standard_shake_success_rate"] is None) == (e["condition"] == "moving")
         saved = json.loads((demo_dir / "eval" / f"{e['policy']}_box_{e['condition']}.json")
                            .read_text())
         assert len(saved["per_trial"]) == e["trials"]
@@ -121,6 +124,31 @@ def test_the_demo_pairs_policies_on_the_same_draws(demo_dir):
     page = (demo_dir / "index.html").read_text()
     assert "sign test" in page and "validation_episodes.svg" in page
     assert "learned-alone" in page
+
+
+def test_the_report_sets_deep_rl_runs_beside_the_learner(demo_dir, tmp_path):
+    from grasp.report import grasp_share_by_decisions
+
+    assert grasp_share_by_decisions([10, 20, 30], [True, False, True], window=2) == (
+        [10, 30, 60], [1.0, 0.5, 0.5])
+    copy = tmp_path / "copy"
+    shutil.copytree(demo_dir, copy)
+    assert "Against deep RL" not in (copy / "index.html").read_text()  # optional
+    dqn = copy / "sb3" / "dqn"
+    (dqn / "eval").mkdir(parents=True)
+    (dqn / "sb3.json").write_text(json.dumps({"algo": "dqn", "steps": 8248, "environments": 2,
+                                              "training_wall_s": 784.2}))
+    (dqn / "monitor.csv").write_text('#{"t_start": 0}\nr,l,t,end\n1.5,40,4.1,time limit\n'
+                                     '90.0,12,5.0,grasp\n')
+    (dqn / "eval" / "summary.json").write_text(json.dumps([
+        {"object": "box", "lift_success_rate": 0.3, "shake_success_rate": 0.2}]))
+    assert main(["report", str(copy)]) == 0
+    page = (copy / "index.html").read_text()
+    assert "Against deep RL" in page
+    assert "<td>dqn (DQN, 2 environments)</td><td>8,248</td><td>784</td>" \
+           "<td>30% / 20%</td>" in page
+    svg = (copy / "deep_rl.svg").read_text()
+    assert ">dqn</text>" in svg and ">learned-alone</text>" in svg
 
 
 def test_report_rebuilds_the_page_from_the_run_directory(demo_dir, tmp_path, capsys):
