@@ -25,6 +25,7 @@ learner:
     - {palm_offset_m: [0.0, 0.0, 0.04]}
 evaluation:
   episode_time_s: 2.5
+  standard_shake_time_s: 0.2
 demo:
   objects: [box]
   conditions: [static, moving]

@@ -152,6 +152,7 @@ def test_ray_gives_the_serial_q_log_and_evaluation(serial_run, tmp_path):
     assert_same_run(q, tmp_path, serial_run)
     config = tiny_config()
     config.evaluation.episode_time_s = 2.5
+    config.evaluation.standard_shake_time_s = 0.2  # its records travel too; kept short
     # A test-set object: its model files travel to the workers inside the job.
     cone = resolve_object("cone")
     serial = evaluate(config, cone, ScriptedPolicy(), 2, 5, workers=1, out=lambda line: None)
