@@ -82,6 +82,9 @@ class ControllerConfig:
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
+HAND_CONTACT_MODELS = ("point", "pads")  # scene.hand_contact (grasp.diagram.HAND_MODELS)
+
+
 @dataclass
 class SceneConfig:
     """What is on the table and where the hand starts."""
@@ -98,6 +101,10 @@ class SceneConfig:
     start_posture: str = "open"
     # The arm that carries the hand is not modelled; it holds the hand's own weight.
     hand_gravity: bool = False
+    # The hand's contact geometry: "point" (models/hand.sdf: a capsule per phalanx, a box
+    # palm) or "pads" (models/hand_pads.sdf: the same with small pad spheres on the palmar
+    # side, several contact points per segment).
+    hand_contact: str = "point"
 
 
 @dataclass
@@ -381,6 +388,9 @@ def validate(config: GraspConfig) -> GraspConfig:
     if s.start_posture not in c.postures:
         raise ConfigError(f"scene.start_posture {s.start_posture!r} is not one of the postures "
                           f"{sorted(c.postures)}")
+    if s.hand_contact not in HAND_CONTACT_MODELS:
+        raise ConfigError(f"scene.hand_contact {s.hand_contact!r}: expected one of "
+                          f"{', '.join(HAND_CONTACT_MODELS)}")
     return config
 
 

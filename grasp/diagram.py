@@ -150,13 +150,17 @@ class Scene:
     q_start: np.ndarray
 
 
+# scene.hand_contact (grasp.config.HAND_CONTACT_MODELS): the hand's model file.
+HAND_MODELS = {"point": "hand.sdf", "pads": "hand_pads.sdf"}
+
+
 def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: ObjectSource) -> Scene:
     """Adds the plant and scene graph with hand, table and object; finalizes the plant."""
     plant, scene_graph = AddMultibodyPlant(config.plant, builder)
     parser = Parser(plant)
     parser.SetAutoRenaming(True)
     add_package(parser)
-    (hand_instance,) = parser.AddModels(url=package_url("hand.sdf"))
+    (hand_instance,) = parser.AddModels(url=package_url(HAND_MODELS[config.scene.hand_contact]))
     (table_instance,) = parser.AddModels(url=package_url("table.sdf"))
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table_instance))
     object_instances = object_source.add_to(parser)

@@ -189,7 +189,39 @@ SKIN = (0.87, 0.70, 0.58, 1.0)
 SKIN_DARK = (0.80, 0.62, 0.50, 1.0)
 
 
-def hand_sdf():
+# Pads (hand_pads.sdf): point contact reports one point per geometry pair, so a phalanx on
+# a face touches it at one point, with no torsional friction. Small collision-only spheres
+# on the palmar side of each phalanx and a grid on the palm's face, standing slightly proud
+# of the capsule or box (as the pads of Drake's own gripper models do), give each segment
+# several points, spread along it, that resist a twist.
+PAD_RADIUS_M = 0.004
+PAD_PROUD_M = 0.001  # how far a pad stands out of the capsule's or palm's surface
+PAD_ALONG = (0.25, 0.75)  # pads on each phalanx, as fractions of its length from its joint
+PALM_PAD_XY_M = (-0.03, 0.0, 0.03)  # a 3 x 3 grid on the palm's face
+
+
+def _pad(name, xyz):
+    return f"""      <collision name="{name}_collision">
+        <pose>{_fmt(tuple(xyz) + (0, 0, 0))}</pose>
+        <geometry><sphere><radius>{PAD_RADIUS_M:.6g}</radius></sphere></geometry>
+{_contact_props(**HAND_CONTACT)}      </collision>
+"""
+
+
+def _phalanx_pads(link, radius, length):
+    """Along the phalanx (its x axis), on its palmar side (+z: flexion curls toward it)."""
+    z = radius - PAD_RADIUS_M + PAD_PROUD_M
+    return "".join(_pad(f"{link}_pad{k}", (f * length, 0, z))
+                   for k, f in enumerate(PAD_ALONG))
+
+
+def _palm_pads():
+    z = PALM_SIZE_M[2] / 2 - PAD_RADIUS_M + PAD_PROUD_M  # the grasping face is +z of P
+    return "".join(_pad(f"palm_pad{i}{j}", (x, y, z)) for i, x in enumerate(PALM_PAD_XY_M)
+                   for j, y in enumerate(PALM_PAD_XY_M))
+
+
+def hand_sdf(pads=False):
     links, joints, members = [], [], []
     light = (1e-3, 1e-8)  # mass and inertia of the carriage and knuckle links
     for name in ("carriage_x", "carriage_y", "carriage_z"):
@@ -206,7 +238,8 @@ def hand_sdf():
     links.append(f"""    <link name="palm">
       <pose relative_to="carriage_z">0 0 0 {math.pi:.9g} 0 0</pose>
 {_inertial(PALM_MASS_KG, *box_inertia(PALM_MASS_KG, PALM_SIZE_M))}{_box_geometry(
-        "palm", PALM_SIZE_M, (0, 0, 0, 0, 0, 0), HAND_CONTACT, SKIN)}    </link>
+        "palm", PALM_SIZE_M, (0, 0, 0, 0, 0, 0), HAND_CONTACT, SKIN)}{
+        _palm_pads() if pads else ""}    </link>
 """)
     members.append("palm")
     # The wrist turns the palm about the world's vertical, counter-clockwise seen from above
@@ -234,7 +267,8 @@ def hand_sdf():
             links.append(f"""    <link name="{link}">
       <pose relative_to="{parent}">{_fmt((offset, 0, 0, 0, 0, 0))}</pose>
 {_inertial(mass, *inertia, pose=(length / 2, 0, 0, 0, 0, 0))}{_capsule_geometry(
-                link, radius, length, pose, HAND_CONTACT, color)}    </link>
+                link, radius, length, pose, HAND_CONTACT, color)}{
+                _phalanx_pads(link, radius, length) if pads else ""}    </link>
 """)
             # Flexion about -y curls the digit toward +z of its base (the palm side).
             joints.append(_joint(f"{d}_flex{k}", "revolute", parent, link, (0, -1, 0),
@@ -474,6 +508,7 @@ def table_sdf():
 
 GENERATORS = {
     "hand.sdf": hand_sdf,
+    "hand_pads.sdf": lambda: hand_sdf(pads=True),
     "box.sdf": box_sdf,
     "mug.sdf": mug_sdf,
     "banana.sdf": banana_sdf,
