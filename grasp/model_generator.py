@@ -194,9 +194,12 @@ SKIN_DARK = (0.80, 0.62, 0.50, 1.0)
 # on the palmar side of each phalanx and a grid on the palm's face, standing slightly proud
 # of the capsule or box (as the pads of Drake's own gripper models do), give each segment
 # several points, spread along it, that resist a twist.
-PAD_RADIUS_M = 0.004
-PAD_PROUD_M = 0.001  # how far a pad stands out of the capsule's or palm's surface
-PAD_ALONG = (0.25, 0.75)  # pads on each phalanx, as fractions of its length from its joint
+# The layout was chosen by measurement (README, "The hand"): of five tried, this one halved
+# the turn of a held box under a twist about the line of its contacts.
+PAD_RADIUS_M = 0.003
+PAD_PROUD_M = 0.0015  # how far a pad stands out of the capsule's or palm's surface
+PAD_ALONG = (0.5, 1.0)  # rows on each phalanx, as fractions of its length from its joint
+PAD_AROUND_RAD = (math.radians(-45), 0.0, math.radians(45))  # each row, around from palmar
 PALM_PAD_XY_M = (-0.03, 0.0, 0.03)  # a 3 x 3 grid on the palm's face
 
 
@@ -209,10 +212,11 @@ def _pad(name, xyz):
 
 
 def _phalanx_pads(link, radius, length):
-    """Along the phalanx (its x axis), on its palmar side (+z: flexion curls toward it)."""
-    z = radius - PAD_RADIUS_M + PAD_PROUD_M
-    return "".join(_pad(f"{link}_pad{k}", (f * length, 0, z))
-                   for k, f in enumerate(PAD_ALONG))
+    """Rows along the phalanx (its x axis; 1.0 is the tip's centre), each around its palmar
+    side (+z: flexion curls toward it) toward either flank (±y)."""
+    d = radius - PAD_RADIUS_M + PAD_PROUD_M
+    return "".join(_pad(f"{link}_pad{i}{j}", (f * length, d * math.sin(a), d * math.cos(a)))
+                   for i, f in enumerate(PAD_ALONG) for j, a in enumerate(PAD_AROUND_RAD))
 
 
 def _palm_pads():
