@@ -22,7 +22,7 @@ from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from grasp import actions, hand
-from grasp.config import load_config
+from grasp.config import HAND_CONTACT_MODELS, load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
@@ -144,6 +144,30 @@ def bench_object(config, name, runs, steps):
         "runs": runs,
     }
     return result
+
+
+def bench_contact_models(config, name, runs, steps, out=print):
+    """Plant steps per wall second of the scripted grasp on the full diagram with each hand
+    contact model (scene.hand_contact), the runs interleaved so that each model sees the same
+    machine; `slowdown` is each model's time against point contact's."""
+    source = resolve_object(name)
+    walls = {model: [] for model in HAND_CONTACT_MODELS}
+    sim_time = sum(d for _, d in steps)
+    for _ in range(runs):
+        for model in HAND_CONTACT_MODELS:
+            each = copy.deepcopy(config)
+            each.scene.object, each.scene.hand_contact = name, model
+            wall, sim_time, _ = time_full_diagram(each, source, steps)
+            walls[model].append(wall)
+    plant_steps = sim_time / config.plant.time_step
+    report = {"object": name, "runs": runs}
+    for model, times in walls.items():
+        report[model] = _summary([plant_steps / w for w in times])
+        report[model]["slowdown"] = statistics.median(times) / statistics.median(walls["point"])
+    out(f"contact models on the {name}: " + "; ".join(
+        f"{model} {report[model]['median']:,.0f} plant steps/s (x{report[model]['slowdown']:.2f} "
+        "the time of point contact)" for model in HAND_CONTACT_MODELS))
+    return report
 
 
 def bench_quality(n_contacts, trials=40, seed=0, contacts=random_contacts):
@@ -366,7 +390,7 @@ _MEMORY_CHILD = """
 import json, resource, sys
 import numpy as np
 from grasp.bench import fill_like_training
-from grasp.config import load_config
+from grasp.config import HAND_CONTACT_MODELS, load_config
 from grasp.training import make_qfunction
 
 def rss_mb():
@@ -482,6 +506,7 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             f"plant alone {result['plant_only_steps_per_s']['median']:,.0f} steps/s, "
             f"overhead x{result['overhead_ratio']:.3f}; {result['paper_ratio']:.1f}x the "
             "paper's 250 frames/s")
+    report["contact_models"] = bench_contact_models(config, objects[0], runs, steps, out)
     for n, contacts, suffix in ((10, random_contacts, ""), (20, random_contacts, ""),
                                 (10, spread_contacts, "_spread")):
         q = bench_quality(n, contacts=contacts)
