@@ -470,8 +470,9 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
                       standard_shake=verdict.standard_shake, error=None)
     except Exception as e:  # noqa: BLE001: whatever a trial raises fails that trial alone
         text = str(e).strip()
+        first_line = text.splitlines()[0] if text else ""
         record.update(lift_success=False, shake_success=False, standard_shake_success=False,
-                      standard_shake=[], error=f"{type(e).__name__}: {text.splitlines()[0] if text else ''}")
+                      standard_shake=[], error=f"{type(e).__name__}: {first_line}")
         record.setdefault("epsilon_at_end", 0.0)
         record.setdefault("segments_in_contact", 0)
     finally:
@@ -645,7 +646,8 @@ def summary_table(results) -> str:
                   if r.get("standard_shake_success_rate") is not None]
         mean_standard = f"standard {np.mean(judged):4.0%}{'':11s} " if standard else ""
         lines.append(f"{'mean':14s} lift {lift:4.0%}{'':11s} shake {shake:4.0%}{'':11s} "
-                     f"{mean_standard}deepest {1000 * max(deepest_penetration_m(r) for r in results):4.1f} mm")
+                     f"{mean_standard}deepest "
+                     f"{1000 * max(deepest_penetration_m(r) for r in results):4.1f} mm")
     return "\n".join(lines)
 
 
