@@ -125,8 +125,8 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     out.mkdir(parents=True, exist_ok=True)
     for stale in RUN_FILES:
         (out / stale).unlink(missing_ok=True)
-    for stale in (out / SNAPSHOTS).glob("*.zip"):
-        stale.unlink()
+    for stale in [*(out / SNAPSHOTS).glob("*.zip"), out / SNAPSHOTS / INFO]:
+        stale.unlink(missing_ok=True)
     environments = max(1, min(worker_count(workers), steps))
     makers = [_environment_maker(config_to_yaml(config))] * environments
     venv = SubprocVecEnv(makers, start_method="fork") if environments > 1 else \
@@ -154,10 +154,18 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
                 self.next += max(1, steps // 10)
             return True
 
+    run = {"algo": algo, "seed": seed, "environments": environments,
+           "object": config.scene.object, "snapshot_every": snapshot_every,
+           "state_names": list(STATE_NAMES), "action_names": list(ACTION_NAMES),
+           "state_scales": [float(s) for s in state_scales(config.learner)],
+           "sb3_version": sb3.__version__, "torch_version": torch.__version__}
     callbacks = [Report()]
     if snapshot_every:  # SB3 counts its save_freq in calls, one per step of all environments
         callbacks.append(CheckpointCallback(max(1, snapshot_every // environments),
                                             str(out / SNAPSHOTS), name_prefix="model"))
+        # What a snapshot is, beside it, so that grasp eval judges one while the run goes on.
+        (out / SNAPSHOTS).mkdir(exist_ok=True)
+        write_atomically(out / SNAPSHOTS / INFO, json.dumps(run, indent=1) + "\n")
     began = time.perf_counter()
     try:
         model.learn(total_timesteps=steps, callback=callbacks)
@@ -167,13 +175,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     partial = out / (MODEL + ".partial.zip")
     model.save(partial)  # SB3 writes the zip itself: written beside, then moved into place
     os.replace(partial, out / MODEL)
-    info = {"algo": algo, "steps": int(model.num_timesteps), "seed": seed,
-            "environments": environments, "object": config.scene.object,
-            "training_wall_s": round(wall, 2), "snapshot_every": snapshot_every,
-            "state_names": list(STATE_NAMES),
-            "action_names": list(ACTION_NAMES),
-            "state_scales": [float(s) for s in state_scales(config.learner)],
-            "sb3_version": sb3.__version__, "torch_version": torch.__version__}
+    info = dict(run, steps=int(model.num_timesteps), training_wall_s=round(wall, 2))
     write_atomically(out / CONFIG, config_to_yaml(config))
     write_atomically(out / INFO, json.dumps(info, indent=1) + "\n")
     return info

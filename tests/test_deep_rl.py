@@ -49,9 +49,12 @@ def test_a_tiny_dqn_run_saves_a_model_in_sb3s_format(dqn_run):
     assert not list(run.glob("*.partial*"))
     # --snapshot-every 100 on 2 environments: saved after steps 100 and 200 (SB3 counts
     # steps of all environments), each a model DQN.load reads
-    snapshots = sorted(p.name for p in (run / "snapshots").iterdir())
+    snapshots = sorted(p.name for p in (run / "snapshots").glob("*.zip"))
     assert snapshots == ["model_100_steps.zip", "model_200_steps.zip"]
     assert DQN.load(run / "snapshots" / snapshots[0], device="cpu").num_timesteps == 100
+    # Each snapshot is a policy grasp eval takes: what it is lies beside it.
+    snapshot = make_policy(str(run / "snapshots" / snapshots[0]))
+    assert snapshot.info["algo"] == "dqn" and snapshot.info["state_scales"] == info["state_scales"]
 
 
 def test_grasp_eval_judges_the_model_on_the_same_trials(dqn_run):
