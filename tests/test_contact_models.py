@@ -6,24 +6,18 @@ import pytest
 from pydrake.math import RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.analysis import Simulator
 
 from grasp.config import ConfigError, load_config, validate
 from grasp.contacts import combined_friction
-from grasp.diagram import make_grasp_diagram
 from grasp.quality import ferrari_canny
-from grasp.simulate import GraspProbe, parse_action_sequence, run_sequence
+from grasp.simulate import GraspProbe
+from sequences import run_on_diagram
 
 HELD = "approach:1.5,close:0.8,lift:1.0,hold:0.3"
 
 
 def held_box(hand_contact, yaw=0.7):
-    config = load_config()
-    config.scene.hand_contact = hand_contact
-    config.scene.object_yaw_rad = yaw
-    grasp = make_grasp_diagram(config)
-    simulator = Simulator(grasp.diagram)
-    run_sequence(grasp, parse_action_sequence(HELD), simulator=simulator)
+    grasp, simulator = run_on_diagram(HELD, hand_contact=hand_contact, object_yaw_rad=yaw)
     on_box = [c for c in GraspProbe(grasp).contacts(simulator.get_context()) if c.other == "box"]
     return grasp, simulator, on_box
 

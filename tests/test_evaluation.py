@@ -8,17 +8,11 @@ from grasp.diagram import make_grasp_diagram
 from grasp.evaluation import PUSH_DIRECTIONS, JudgeSettings, judge_grasp, standard_shake
 from grasp.significance import wilson_interval
 from grasp.simulate import parse_action_sequence, run_sequence
+from sequences import run_on_diagram
 
 
 def judged(name, sequence, yaw=0.0):
-    config = load_config()
-    config.scene.object = name
-    config.scene.object_yaw_rad = yaw
-    grasp = make_grasp_diagram(config)
-    from pydrake.systems.analysis import Simulator
-    simulator = Simulator(grasp.diagram)
-    run_sequence(grasp, parse_action_sequence(sequence), simulator=simulator)
-    return judge_grasp(grasp, simulator)
+    return judge_grasp(*run_on_diagram(sequence, object=name, object_yaw_rad=yaw))
 
 
 # The box turned 0.7 rad: square to the hand (yaw 0) the little finger misses it, and the

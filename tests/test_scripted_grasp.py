@@ -43,15 +43,11 @@ def test_the_hands_contact_forces_carry_the_held_objects_weight():
     """Held still in the air, the object's weight is carried by the hand alone: the sum of
     the hand's contact forces on it is m g upward, and each part presses (positive normal
     force) with no contact outside its friction cone."""
-    from pydrake.systems.analysis import Simulator
-
     from grasp.contacts import combined_friction, normal_force_by_part
     from grasp.simulate import GraspProbe
+    from sequences import run_on_diagram
 
-    config = load_config()
-    grasp = make_grasp_diagram(config)
-    simulator = Simulator(grasp.diagram)
-    run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP), simulator=simulator)
+    grasp, simulator = run_on_diagram(SCRIPTED_GRASP)
     context = simulator.get_context()
     on_object = [c for c in GraspProbe(grasp).contacts(context) if c.other == "box"]
     mass = grasp.object_body.get_mass(grasp.plant.GetMyContextFromRoot(context))

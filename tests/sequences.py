@@ -1,0 +1,19 @@
+"""A diagram built from the shipped config with some scene settings changed, run through a
+sequence of basis actions: the start of the tests that judge or probe a made grasp."""
+
+from pydrake.systems.analysis import Simulator
+
+from grasp.config import load_config
+from grasp.diagram import make_grasp_diagram
+from grasp.simulate import parse_action_sequence, run_sequence
+
+
+def run_on_diagram(sequence, **scene):
+    """(grasp, simulator) after `sequence` ("name:seconds,..."), with `scene` fields set."""
+    config = load_config()
+    for name, value in scene.items():
+        setattr(config.scene, name, value)
+    grasp = make_grasp_diagram(config)
+    simulator = Simulator(grasp.diagram)
+    run_sequence(grasp, parse_action_sequence(sequence), simulator=simulator)
+    return grasp, simulator
