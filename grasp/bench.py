@@ -390,7 +390,7 @@ _MEMORY_CHILD = """
 import json, resource, sys
 import numpy as np
 from grasp.bench import fill_like_training
-from grasp.config import HAND_CONTACT_MODELS, load_config
+from grasp.config import load_config
 from grasp.training import make_qfunction
 
 def rss_mb():
