@@ -194,7 +194,7 @@ SKIN_DARK = (0.80, 0.62, 0.50, 1.0)
 # on the palmar side of each phalanx and a grid on the palm's face, standing slightly proud
 # of the capsule or box (as the pads of Drake's own gripper models do), give each segment
 # several points, spread along it, that resist a twist.
-# The layout was chosen by measurement (README, "The hand"): of five tried, this one halved
+# The layout was chosen by measurement (README, "The hand"): of six tried, this one halved
 # the turn of a held box under a twist about the line of its contacts.
 PAD_RADIUS_M = 0.003
 PAD_PROUD_M = 0.0015  # how far a pad stands out of the capsule's or palm's surface
