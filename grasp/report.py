@@ -100,6 +100,11 @@ def svg_plot(series, x_label, y_label, title, width=640, height=300, y_range=Non
     return "\n".join(parts) + "\n"
 
 
+def trailing_means(values, window):
+    """At each index, the mean of the last `window` values up to it (fewer at the start)."""
+    return [float(np.mean(values[max(0, k + 1 - window):k + 1])) for k in range(len(values))]
+
+
 RUN_COLOURS = {"learned": ("#1f77b4", "#9ecae1"), "learned-alone": ("#d62728", "#fc9272")}
 
 
@@ -109,8 +114,7 @@ def learning_curve_svg(runs, window=20, object_name="box"):
     series = []
     for name, episodes in runs.items():
         grasped = [bool(e["grasped"]) for e in episodes]
-        shares = [float(np.mean(grasped[max(0, k + 1 - window):k + 1]))
-                  for k in range(len(grasped))]
+        shares = trailing_means(grasped, window)
         series.append((name, [e["episode"] for e in episodes], shares,
                        RUN_COLOURS.get(name, ("#333333",))[0]))
     return svg_plot(series, "training episode",
@@ -122,7 +126,7 @@ def learning_curve_svg(runs, window=20, object_name="box"):
 def return_curve_svg(episodes, window=20):
     """Each training episode's return, and its mean over the last `window`."""
     returns = [e["return"] for e in episodes]
-    means = [float(np.mean(returns[max(0, k + 1 - window):k + 1])) for k in range(len(returns))]
+    means = trailing_means(returns, window)
     xs = [e["episode"] for e in episodes]
     low, high = (min(returns), max(returns)) if returns else (0.0, 1.0)
     return svg_plot([("return", xs, returns, "#9ecae1"),
@@ -402,9 +406,7 @@ def read_monitor(path: Path) -> list:
 def grasp_share_by_decisions(lengths, grasped, window=50):
     """(decisions simulated by the end of each episode, the share of the last `window`
     episodes that ended in a grasp)."""
-    grasped = [bool(g) for g in grasped]
-    return (np.cumsum(lengths).tolist(),
-            [float(np.mean(grasped[max(0, k + 1 - window):k + 1])) for k in range(len(grasped))])
+    return np.cumsum(lengths).tolist(), trailing_means([bool(g) for g in grasped], window)
 
 
 def deep_rl_runs(run: Path) -> list:
