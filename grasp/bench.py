@@ -21,9 +21,10 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from grasp import actions, hand
+from grasp import hand
 from grasp.config import HAND_CONTACT_MODELS, load_config
 from grasp.diagram import add_scene, make_grasp_diagram
+from grasp.episode import play
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
 from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
@@ -34,23 +35,18 @@ from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence, run_sequence
 PAPER_FRAMES_PER_S = 250.0  # the paper's simulator, on average
 
 
-def _run_steps(simulator, diagram, steps):
-    context = simulator.get_mutable_context()
-    port = diagram.GetInputPort("action")
-    t = 0.0
+def _run_steps(simulator, steps):
     start = time.perf_counter()
-    for name, duration in steps:
-        port.FixValue(context, [float(actions.action_index(name))])
-        t += duration
-        simulator.AdvanceTo(t)
-    return time.perf_counter() - start, t
+    for _ in play(simulator, steps):
+        pass
+    return time.perf_counter() - start, simulator.get_context().get_time()
 
 
 def time_full_diagram(config, source, steps):
     grasp = make_grasp_diagram(config, source)
     simulator = Simulator(grasp.diagram)
     simulator.Initialize()
-    wall, sim_time = _run_steps(simulator, grasp.diagram, steps)
+    wall, sim_time = _run_steps(simulator, steps)
     return wall, sim_time, grasp.diagram.GetOutputPort("object_state").Eval(
         simulator.get_context())
 
@@ -62,24 +58,17 @@ def record_commands(config, source, steps):
     offset = config.plant.time_step  # the commander ticks one plant step after decisions
     simulator = Simulator(grasp.diagram)
     context = simulator.get_mutable_context()
-    port = grasp.diagram.GetInputPort("action")
     desired = grasp.diagram.GetOutputPort("desired_state")
     feedforward = grasp.diagram.GetOutputPort("feedforward")
-    times, values = [], []
-    tick = 0
-    t_step_end = 0.0
+    end = sum(duration for _, duration in steps)
+    ticks = offset + period * np.arange(int(np.ceil((end - offset) / period)))
+    ticks = ticks[ticks < end - 1e-9]
     simulator.Initialize()
-    for name, duration in steps:
-        port.FixValue(context, [float(actions.action_index(name))])
-        t_step_end += duration
-        while offset + tick * period < t_step_end - 1e-9:
-            t = offset + tick * period
-            # Events at t run at the start of the step after t: read just past the tick.
-            simulator.AdvanceTo(t + 1e-6)
-            times.append(t)
-            values.append(np.concatenate([desired.Eval(context), feedforward.Eval(context)]))
-            tick += 1
-    return np.array(times), np.array(values).T
+    values = []
+    # Events at a tick run at the start of the step after it: read just past the tick.
+    for _ in play(simulator, steps, ticks + 1e-6):
+        values.append(np.concatenate([desired.Eval(context), feedforward.Eval(context)]))
+    return ticks, np.array(values).T
 
 
 def time_replay(config, source, times, values, sim_time):

@@ -72,6 +72,16 @@ def digits_touching(contacts, other_name):
             if c.other == other_name and c.segment != "palm"}
 
 
+# What "held" means everywhere (the judge's lift, `grasp simulate`'s summary): the object at
+# least this far clear of the table, touched by the thumb and at least one other digit.
+MIN_CLEARANCE_M = 0.03
+
+
+def holds(digits) -> bool:
+    """Whether the digits touching an object hold it: the thumb and another digit."""
+    return "thumb" in digits and len(digits) >= 2
+
+
 def combined_friction(inspector, geometry_a, geometry_b) -> float:
     """The friction coefficient Drake uses between two geometries: their `drake:` proximity
     properties (as `inspector` sees them: a context's, when friction is set per trial) combined

@@ -204,8 +204,30 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
         object_source = resolve_object(config.scene.object)
     builder = DiagramBuilder()
     scene = add_scene(builder, config, object_source)
-    plant, object_body, hand_instance = scene.plant, scene.object_body, scene.hand_instance
-    object_instance = object_body.model_instance()
+    commander = _add_hand_control(builder, config, scene)
+    signals = _add_grasp_signals(builder, config, scene)
+    _export_ports(builder, scene, commander, signals, learner)
+    reward_logger = _add_reward_log(builder, config, signals)
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene.scene_graph, meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration))
+    diagram = builder.Build()
+    diagram.set_name("grasp")
+    object_body = scene.object_body
+    return GraspDiagram(diagram=diagram, plant=scene.plant, scene_graph=scene.scene_graph,
+                        config=config, hand_instance=scene.hand_instance,
+                        object_instance=object_body.model_instance(), object_body=object_body,
+                        object_source=object_source, object_corners_B=scene.object_corners_B,
+                        commander=commander, quality=signals.quality, reward=signals.reward,
+                        object_length_m=signals.length_m, reward_logger=reward_logger,
+                        visualizer=visualizer, meshcat=meshcat)
+
+
+def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.HandCommander:
+    """The basis actions and the commander that feeds the selected one to the hand's servos."""
+    plant, object_body = scene.plant, scene.object_body
     c = config.controller
     q_lower = np.array([j.position_lower_limits()[0] for j in scene.joints])
     q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
@@ -217,8 +239,8 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     commander = builder.AddSystem(actions.HandCommander(c.control_period_s, scene.q_start,
                                                         palm_ki, effort,
                                                         offset_s=config.plant.time_step))
-    hand_state = plant.get_state_output_port(hand_instance)
-    object_state = plant.get_state_output_port(object_instance)
+    hand_state = plant.get_state_output_port(scene.hand_instance)
+    object_state = plant.get_state_output_port(object_body.model_instance())
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
     max_lead_m = min(0.02, effort[0] / c.palm.kp)
     for name in actions.ACTION_NAMES:
@@ -231,10 +253,27 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                         commander.GetInputPort(f"action_{name}"))
     builder.Connect(hand_state, commander.GetInputPort("hand_state"))
     builder.Connect(commander.GetOutputPort("desired_state"),
-                    plant.get_desired_state_input_port(hand_instance))
+                    plant.get_desired_state_input_port(scene.hand_instance))
     builder.Connect(commander.GetOutputPort("feedforward"),
-                    plant.get_actuation_input_port(hand_instance))
+                    plant.get_actuation_input_port(scene.hand_instance))
+    return commander
 
+
+@dataclass
+class _Signals:
+    """The systems that read the scene: the 29-D state, grasp quality, effort and reward."""
+
+    observer: GraspStateObserver
+    quality: GraspQualitySystem
+    effort: object
+    reward: RewardSystem
+    length_m: float
+
+
+def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
+    plant, object_body = scene.plant, scene.object_body
+    hand_state = plant.get_state_output_port(scene.hand_instance)
+    object_state = plant.get_state_output_port(object_body.model_instance())
     observer = builder.AddSystem(GraspStateObserver(object_body.default_com()))
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
@@ -242,17 +281,17 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     length_m = max_surface_distance(plant, scene.scene_graph, object_body,
                                     object_body.default_com())
     quality = builder.AddSystem(GraspQualitySystem(
-        plant, scene.scene_graph, hand_instance, object_body, length_m,
+        plant, scene.scene_graph, scene.hand_instance, object_body, length_m,
         edges=config.reward.friction_pyramid_edges))
     builder.Connect(plant.get_contact_results_output_port(),
                     quality.GetInputPort("contact_results"))
     builder.Connect(object_state, quality.GetInputPort("object_state"))
     builder.Connect(scene.scene_graph.get_query_output_port(),
                     quality.GetInputPort("geometry_query"))
-    torques = plant.get_net_actuation_output_port(hand_instance)
     effort = builder.AddSystem(make_effort_integrator(len(hand.HAND_JOINTS),
                                                       config.plant.time_step))
-    builder.Connect(torques, effort.get_input_port())
+    builder.Connect(plant.get_net_actuation_output_port(scene.hand_instance),
+                    effort.get_input_port())
     reward = builder.AddSystem(RewardSystem(config.reward, config.decision_period_s,
                                             object_body.default_com()))
     builder.Connect(observer.GetOutputPort("state"), reward.GetInputPort("state"))
@@ -261,7 +300,14 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     builder.Connect(quality.GetOutputPort("segments_in_contact"),
                     reward.GetInputPort("segments_in_contact"))
     builder.Connect(effort.get_output_port(), reward.GetInputPort("effort"))
+    return _Signals(observer=observer, quality=quality, effort=effort, reward=reward,
+                    length_m=length_m)
 
+
+def _export_ports(builder, scene: Scene, commander, signals: _Signals, learner):
+    """The diagram's named ports (the module's docstring lists them)."""
+    plant = scene.plant
+    observer, quality, reward = signals.observer, signals.quality, signals.reward
     # Forces on bodies (ExternallyAppliedSpatialForce list), e.g. the judge's pushes; optional.
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "external_forces")
     if learner is None:
@@ -274,41 +320,31 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
         builder.ExportOutput(learner.GetOutputPort("action"), "action")
     builder.ExportOutput(observer.GetOutputPort("state"), "state")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
-    builder.ExportOutput(torques, "joint_torques")
-    builder.ExportOutput(effort.get_output_port(), "effort")
+    builder.ExportOutput(plant.get_net_actuation_output_port(scene.hand_instance),
+                         "joint_torques")
+    builder.ExportOutput(signals.effort.get_output_port(), "effort")
     for name in ("epsilon", "segments_in_contact", "contact_flags"):
         builder.ExportOutput(quality.GetOutputPort(name), name)
     builder.ExportOutput(reward.GetOutputPort("reward"), "reward")
     builder.ExportOutput(reward.GetOutputPort("reward_terms"), "reward_terms")
-    builder.ExportOutput(hand_state, "hand_state")
-    builder.ExportOutput(object_state, "object_state")
-    builder.ExportOutput(commander.GetOutputPort("desired_state"), "desired_state")
-    builder.ExportOutput(commander.GetOutputPort("feedforward"), "feedforward")
-    builder.ExportOutput(commander.GetOutputPort("active_action"), "active_action")
+    builder.ExportOutput(plant.get_state_output_port(scene.hand_instance), "hand_state")
+    builder.ExportOutput(plant.get_state_output_port(scene.object_body.model_instance()),
+                         "object_state")
+    for name in ("desired_state", "feedforward", "active_action"):
+        builder.ExportOutput(commander.GetOutputPort(name), name)
 
-    # The reward terms, the total and epsilon, logged in C++ at every decision.
+
+def _add_reward_log(builder, config: GraspConfig, signals: _Signals):
+    """The reward terms, the total and epsilon, logged in C++ at every decision."""
     decision_signals = builder.AddSystem(Multiplexer([len(TERM_NAMES), 1, 1]))
-    builder.Connect(reward.GetOutputPort("reward_terms"), decision_signals.get_input_port(0))
-    builder.Connect(reward.GetOutputPort("reward"), decision_signals.get_input_port(1))
-    builder.Connect(quality.GetOutputPort("epsilon"), decision_signals.get_input_port(2))
+    builder.Connect(signals.reward.GetOutputPort("reward_terms"),
+                    decision_signals.get_input_port(0))
+    builder.Connect(signals.reward.GetOutputPort("reward"), decision_signals.get_input_port(1))
+    builder.Connect(signals.quality.GetOutputPort("epsilon"), decision_signals.get_input_port(2))
     reward_logger = LogVectorOutput(decision_signals.get_output_port(), builder,
                                     config.decision_period_s)
     reward_logger.set_name("reward_log")
-
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene.scene_graph, meshcat,
-            MeshcatVisualizerParams(role=Role.kIllustration))
-    diagram = builder.Build()
-    diagram.set_name("grasp")
-    return GraspDiagram(diagram=diagram, plant=plant, scene_graph=scene.scene_graph,
-                        config=config, hand_instance=hand_instance,
-                        object_instance=object_instance, object_body=object_body,
-                        object_source=object_source, object_corners_B=scene.object_corners_B,
-                        commander=commander, quality=quality, reward=reward,
-                        object_length_m=length_m, reward_logger=reward_logger,
-                        visualizer=visualizer, meshcat=meshcat)
+    return reward_logger
 
 
 def _set_gains(plant, config: GraspConfig, joints, actuators):

@@ -27,13 +27,12 @@ from pydrake.systems.analysis import Simulator
 from grasp.actions import ACTION_NAMES
 from grasp.config import GraspConfig, load_config, validate
 from grasp.diagram import make_grasp_diagram
-from grasp.evaluation import (TableDrive, TrialDraw, advance_with_drive, check_condition,
-                              draw_trial, trial_start)
+from grasp.episode import SIMULATION_ERRORS, DecisionLoop, TableDrive, error_line
+from grasp.evaluation import TrialDraw, check_condition, draw_trial, trial_start
 from grasp.objects import resolve_object
 from grasp.recording import make_meshcat, recorder_for
-from grasp.reward import RQ, TERM_NAMES
-from grasp.state import STATE_NAMES, object_motion
-from grasp.training import SIMULATION_ERRORS, object_lost
+from grasp.reward import TERM_NAMES
+from grasp.state import STATE_NAMES
 
 ENV_ID = "grasp/Grasp-v0"
 RESET_OPTIONS = ("condition", "draw")
@@ -75,17 +74,9 @@ class GraspEnv(gym.Env):
                                         meshcat=meshcat)
         self.simulator = Simulator(self.grasp.diagram)
         self.recorder = recorder_for(self.grasp) if meshcat is not None else None
-        diagram = self.grasp.diagram
-        self._action = diagram.GetInputPort("action")
-        self._forces = diagram.GetInputPort("external_forces")
-        self._state = diagram.GetOutputPort("state")
-        self._reward = diagram.GetOutputPort("reward")
-        self._terms = diagram.GetOutputPort("reward_terms")
-        self._epsilon = diagram.GetOutputPort("epsilon")
-        self._object = diagram.GetOutputPort("object_state")
-        self._p_com = self.grasp.object_body.default_com()
+        self.loop = DecisionLoop(self.grasp, self.simulator)
         self._step = None  # decisions taken this episode; None before the first reset
-        self._drive = self._start_com = self._observation = None
+        self._observation = None
 
     # --- the episode ------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -105,22 +96,16 @@ class GraspEnv(gym.Env):
         elif not isinstance(draw, TrialDraw):
             raise TypeError(f"GraspEnv.reset: options['draw'] must be a TrialDraw, got "
                             f"{type(draw).__name__}")
-        live = self.simulator.get_mutable_context()
-        live.SetTimeStateAndParametersFrom(trial_start(self.grasp, draw, condition, ranges))
-        self.grasp.clear_reward_log(live)
-        self._forces.FixValue(live, [])
-        self._action.FixValue(live, [0.0])
-        self._drive = TableDrive(self.grasp, live, draw, ranges.moving_start_distance_m) \
-            if condition == "moving" else None
-        self.simulator.Initialize()
-        _, self._start_com, _ = object_motion(self._object.Eval(live), self._p_com)
+        self.loop.begin(trial_start(self.grasp, draw, condition, ranges),
+                        TableDrive.for_condition(condition, draw,
+                                                 ranges.moving_start_distance_m))
         self._step = 0
         if self.recorder is not None:
             self.recorder.visualizer.DeleteRecording()
             self.recorder.start()
-        self._observation = self._state.Eval(live).copy()
+        self._observation = self.loop.state()
         return self._observation.copy(), {"draw": draw, "condition": condition,
-                                          "time_s": live.get_time()}
+                                          "time_s": self.loop.context.get_time()}
 
     def step(self, action):
         if self._step is None:
@@ -128,34 +113,22 @@ class GraspEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"GraspEnv.step: action must be an integer from 0 to "
                              f"{self.action_space.n - 1}, got {action!r}")
-        live = self.simulator.get_mutable_context()
-        self._action.FixValue(live, [float(action)])
         self._step += 1
         try:
-            advance_with_drive(self.simulator, self._step * self.dt, self._drive, self._forces,
-                               self.config.controller.control_period_s)
-            observation = self._state.Eval(live).copy()
-            if not np.all(np.isfinite(observation)):
-                raise ValueError(f"non-finite state at t = {live.get_time():.3f} s")
+            decision = self.loop.advance(action)
         except SIMULATION_ERRORS as e:
             # The episode ends there, as a failed training episode does; the last good
             # observation stands.
-            text = str(e).strip()
             return self._observation.copy(), 0.0, True, False, {
-                "error": f"{type(e).__name__}: {text.splitlines()[0] if text else ''}",
-                "end": "failed", "time_s": live.get_time()}
-        self._observation = observation
-        terms = self._terms.Eval(live).copy()
-        _, com, _ = object_motion(self._object.Eval(live), self._p_com)
-        end = "grasp" if terms[RQ] > 0 else object_lost(self.config.learner, self._start_com,
-                                                         com)
-        terminated = end is not None
+                "error": error_line(e),
+                "end": "failed", "time_s": self.loop.context.get_time()}
+        self._observation = decision.state
+        terminated = decision.end is not None
         truncated = not terminated and self._step >= self.max_steps
-        info = {"terms": dict(zip(TERM_NAMES, map(float, terms))),
-                "epsilon": float(self._epsilon.Eval(live)[0]), "time_s": live.get_time(),
-                "end": end or ("time limit" if truncated else None)}
-        return observation.copy(), float(self._reward.Eval(live)[0]), terminated, truncated, \
-            info
+        info = {"terms": dict(zip(TERM_NAMES, map(float, decision.terms))),
+                "epsilon": decision.epsilon, "time_s": self.loop.context.get_time(),
+                "end": decision.end or ("time limit" if truncated else None)}
+        return decision.state.copy(), decision.reward, terminated, truncated, info
 
     def render(self):
         """The episode so far as a self-contained HTML page (render_mode "html"); None

@@ -28,12 +28,12 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import InitializeParams
 
 from grasp import actions
-from grasp.contacts import combined_friction
+from grasp.contacts import MIN_CLEARANCE_M, holds
+from grasp.episode import DecisionLoop, TableDrive, error_line
 from grasp.objects import top_centre_W
 from grasp.reward import RQ
 from grasp.significance import wilson_interval
 from grasp.simulate import GraspProbe
-from grasp.state import object_motion
 
 
 @dataclass
@@ -44,7 +44,7 @@ class JudgeSettings:
     push_time_s: float = 0.5
     max_shift_m: float = 0.02
     max_turn_rad: float = math.radians(15)
-    min_clearance_m: float = 0.03
+    min_clearance_m: float = MIN_CLEARANCE_M
     sample_period_s: float = 0.02
     # The standard test (0 s: not run, as in training's grasp tests).
     standard_push_time_s: float = 2.0
@@ -115,10 +115,6 @@ def standard_shake(grasp, simulator, saved, settings: JudgeSettings) -> list:
     return results
 
 
-def _held(digits):
-    return "thumb" in digits and len(digits) >= 2
-
-
 def fix_action(grasp):
     """How the judge drives a diagram whose `action` is an input: it fixes the input."""
     port = grasp.diagram.GetInputPort("action")
@@ -141,7 +137,7 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings(),
     simulator.AdvanceTo(context.get_time() + settings.settle_time_s)
     sample = probe.sample(context, 0, "hold")
     clearance, digits = sample.object_clearance_m, sorted(sample.object_digits)
-    lift_success = clearance >= settings.min_clearance_m and _held(sample.object_digits)
+    lift_success = clearance >= settings.min_clearance_m and holds(sample.object_digits)
     p_ref, R_ref = _object_in_palm(grasp, context)
     lifted = context.Clone() if lift_success and settings.standard_push_time_s > 0 else None
     mass = grasp.object_body.get_mass(grasp.plant.GetMyContextFromRoot(context))
@@ -157,7 +153,7 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings(),
             worst_shift, worst_turn = max(worst_shift, shift), max(worst_turn, turn)
             touching = probe.sample(context, 0, "hold").object_digits
             if shift > settings.max_shift_m or turn > settings.max_turn_rad \
-                    or not _held(touching):
+                    or not holds(touching):
                 shake_success = False
     force_port.FixValue(context, [])
     standard = None
@@ -311,57 +307,6 @@ def draw_trial(generator, ranges) -> TrialDraw:
                      speed_m_per_s=_uniform(generator, *ranges.moving_speed_m_per_s))
 
 
-class TableDrive:
-    """The moving condition's conveyor: a horizontal force on the object, at the middle of its
-    base, that cancels the table's friction and holds its velocity at `speed` toward its place
-    in the scene (under the palm's start, give or take the drawn start offset), until the hand
-    first touches it or it has gone `2 distance`."""
-
-    GAIN_PER_S = 10.0  # velocity feedback; updated every control period
-
-    def __init__(self, grasp, context, draw: TrialDraw, distance_m):
-        self.grasp = grasp
-        plant = grasp.plant
-        self._toward = -np.array([math.cos(draw.direction_rad), math.sin(draw.direction_rad)])
-        self._speed = draw.speed_m_per_s
-        self._limit = 2.0 * distance_m
-        plant_context = plant.GetMyContextFromRoot(context)
-        self._mass = grasp.object_body.get_mass(plant_context)
-        self._gravity = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
-        inspector = grasp.scene_graph.get_query_output_port().Eval(
-            grasp.scene_graph.GetMyContextFromRoot(context)).inspector()
-        table = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table"))[0]
-        self.table_friction = combined_friction(inspector, table, grasp.object_geometries()[0])
-        com = grasp.object_body.default_com()
-        self._p_BoBq_B = np.array([com[0], com[1], grasp.object_corners_B[:, 2].min()])
-        self._start = self._com_motion(context)[0]
-        self.driving = True
-
-    def _com_motion(self, context):
-        """The object's centre of mass: horizontal position and velocity."""
-        _, p, v = object_motion(self.grasp.diagram.GetOutputPort("object_state").Eval(context),
-                                self.grasp.object_body.default_com())
-        return p[:2].copy(), v[:2].copy()
-
-    def forces(self, context):
-        """The force list for the next control period (empty once the drive has stopped)."""
-        if not self.driving:
-            return []
-        p, v = self._com_motion(context)
-        touched = self.grasp.diagram.GetOutputPort("contact_flags").Eval(context).any()
-        self.driving = not touched and np.linalg.norm(p - self._start) < self._limit
-        if not self.driving:
-            return []
-        wanted = self._speed * self._toward
-        f_xy = self._mass * (self.table_friction * self._gravity * self._toward
-                             + self.GAIN_PER_S * (wanted - v))
-        push = ExternallyAppliedSpatialForce()
-        push.body_index = self.grasp.object_body.index()
-        push.p_BoBq_B = self._p_BoBq_B
-        push.F_Bq_W = SpatialForce(tau=[0, 0, 0], f=[f_xy[0], f_xy[1], 0.0])
-        return [push]
-
-
 def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, posture="open"):
     """The diagram context a trial (or a training episode) starts from: the object turned,
     weighted and given its friction (and, moving, set off and sliding), the hand at rest at
@@ -399,18 +344,6 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, postur
     return context
 
 
-def advance_with_drive(simulator, t_end, drive, force_port, control_dt):
-    """Advances to t_end; in the moving condition (a TableDrive) its force is renewed every
-    control period."""
-    live = simulator.get_mutable_context()
-    while live.get_time() < t_end - 1e-9:
-        if drive is not None:
-            force_port.FixValue(live, drive.forces(live))
-            simulator.AdvanceTo(min(t_end, live.get_time() + control_dt))
-        else:
-            simulator.AdvanceTo(t_end)
-
-
 def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition="static",
               judge_settings=JudgeSettings(), recorder=None):
     """One trial: place the object and the hand, run the policy's episode, judge the grasp.
@@ -421,46 +354,28 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
               "friction": draw.friction}
     if condition == "moving":
         record.update(direction_rad=draw.direction_rad, speed_m_per_s=draw.speed_m_per_s)
-    simulator.get_mutable_context().SetTimeStateAndParametersFrom(
-        trial_start(grasp, draw, condition, ranges))
-    live = simulator.get_mutable_context()
-    grasp.clear_reward_log(live)
-    action_port = grasp.diagram.GetInputPort("action")
-    force_port = grasp.diagram.GetInputPort("external_forces")
-    force_port.FixValue(live, [])
-    state_port = grasp.diagram.GetOutputPort("state")
-    epsilon_port = grasp.diagram.GetOutputPort("epsilon")
-    terms_port = grasp.diagram.GetOutputPort("reward_terms")
+    loop = DecisionLoop(grasp, simulator)
     probe = GraspProbe(grasp)
     policy.reset(seed)
-    dt = grasp.config.decision_period_s
-    control_dt = grasp.config.controller.control_period_s
-    drive = TableDrive(grasp, live, draw, ranges.moving_start_distance_m) \
-        if condition == "moving" else None
-    time_to_grasp, deepest = None, 0.0
-    action_port.FixValue(live, [0.0])
-    simulator.Initialize()
+    loop.begin(trial_start(grasp, draw, condition, ranges),
+               TableDrive.for_condition(condition, draw, ranges.moving_start_distance_m))
+    live = loop.context
     if recorder is not None:
         recorder.start()
-    steps = int(round(ranges.episode_time_s / dt))
+    steps = int(round(ranges.episode_time_s / loop.dt))
+    time_to_grasp, deepest = None, 0.0
     try:
-        for k in range(steps + 1):
-            if k > 0:
-                t_end = k * dt
-                advance_with_drive(simulator, t_end, drive, force_port, control_dt)
-                if time_to_grasp is None and epsilon_port.Eval(live)[0] > 0:
-                    time_to_grasp = t_end
-                deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)
+        action = policy.act(0.0, loop.state(), False)
+        for k in range(1, steps + 1):
+            decision = loop.advance(action)
+            if time_to_grasp is None and decision.epsilon > 0:
+                time_to_grasp = k * loop.dt
+            deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)
             if k < steps:
-                state = state_port.Eval(live)
-                if not np.all(np.isfinite(state)):
-                    raise FloatingPointError(f"non-finite state at t = {live.get_time():.3f} s")
-                grasped = k > 0 and terms_port.Eval(live)[RQ] > 0
-                action = policy.act(k * dt, state, grasped)
-                action_port.FixValue(live, [float(action)])
-        record.update(epsilon_at_end=float(epsilon_port.Eval(live)[0]),
-                      segments_in_contact=int(grasp.diagram.GetOutputPort(
-                          "segments_in_contact").Eval(live)[0]))
+                action = policy.act(k * loop.dt, decision.state, decision.terms[RQ] > 0)
+        outputs = grasp.diagram.GetOutputPort
+        record.update(epsilon_at_end=float(outputs("epsilon").Eval(live)[0]),
+                      segments_in_contact=int(outputs("segments_in_contact").Eval(live)[0]))
         if recorder is not None:  # a recording runs on in time; the standard test rewinds
             judge_settings = dataclasses.replace(judge_settings, standard_push_time_s=0.0)
         verdict = judge_grasp(grasp, simulator, judge_settings)
@@ -469,14 +384,12 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
                       standard_shake_success=verdict.standard_shake_success,
                       standard_shake=verdict.standard_shake, error=None)
     except Exception as e:  # noqa: BLE001: whatever a trial raises fails that trial alone
-        text = str(e).strip()
-        first_line = text.splitlines()[0] if text else ""
         record.update(lift_success=False, shake_success=False, standard_shake_success=False,
-                      standard_shake=[], error=f"{type(e).__name__}: {first_line}")
+                      standard_shake=[], error=error_line(e))
         record.setdefault("epsilon_at_end", 0.0)
         record.setdefault("segments_in_contact", 0)
     finally:
-        force_port.FixValue(live, [])
+        loop.end()
     record.update(time_to_grasp_s=time_to_grasp, deepest_penetration_m=deepest)
     return record
 

@@ -12,6 +12,7 @@ from pydrake.systems.analysis import Simulator
 
 from grasp import actions, contacts
 from grasp.diagram import GraspDiagram
+from grasp.episode import play, sample_grid
 from grasp.reward import TERM_NAMES
 from grasp.state import grasp_state
 
@@ -136,22 +137,16 @@ def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None
         simulator = Simulator(grasp.diagram)
     context = simulator.get_mutable_context()
     probe = GraspProbe(grasp)
-    action_port = grasp.diagram.GetInputPort("action")
     result = SequenceResult(steps=list(steps))
     simulator.Initialize()
     if recorder is not None:
         recorder.start()
     start = time.perf_counter()
-    t = context.get_time()
-    for index, (name, duration) in enumerate(steps):
-        action_port.FixValue(context, [float(actions.action_index(name))])
-        t_end = t + duration
-        while t < t_end - 1e-9:
-            t = min(t + sample_period_s, t_end)
-            simulator.AdvanceTo(t)
-            result.samples.append(probe.sample(context, index, name))
+    times = sample_grid(result.steps, sample_period_s, context.get_time())
+    for index, name, _ in play(simulator, result.steps, times):
+        result.samples.append(probe.sample(context, index, name))
     result.wall_time_s = time.perf_counter() - start
-    result.plant_steps = int(round(t / grasp.config.plant.time_step))
+    result.plant_steps = int(round(context.get_time() / grasp.config.plant.time_step))
     result.reward_times, result.reward_rows = grasp.reward_log(context)
     return result
 
@@ -166,7 +161,7 @@ def held_grasp_summary(result):
         "clearance_m": clearance,
         "slip_m": float(np.linalg.norm(hold[-1].p_PO_m - hold[0].p_PO_m)) if hold else 0.0,
         "digits": sorted(digits),
-        "held": clearance > 0.05 and "thumb" in digits and len(digits) >= 2,
+        "held": clearance >= contacts.MIN_CLEARANCE_M and contacts.holds(digits),
         "max_object_depth_m": max(s.max_object_depth_m for s in result.samples),
         "max_table_depth_m": max(s.max_table_depth_m for s in result.samples),
         "hold_object_depth_m": max((s.max_object_depth_m for s in hold), default=0.0),

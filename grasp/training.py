@@ -29,13 +29,14 @@ from grasp.atomic import write_atomically
 from grasp.config import (GraspConfig, config_from_yaml, config_to_yaml, load_config,
                           validate)
 from grasp.diagram import make_grasp_diagram
+from grasp.episode import SIMULATION_ERRORS, DecisionLoop, error_line
 from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, run_trial,
                               summarize, training_draw, trial_draws, trial_seed, trial_start)
 from grasp.learner import LearnerSystem, LearningSettings
 from grasp.objects import ObjectSource, portable_source, resolve_object, source_on_this_machine
 from grasp.qfunction import QFunction
 from grasp.reward import RQ, TERM_NAMES
-from grasp.state import STATE_NAMES, object_motion
+from grasp.state import STATE_NAMES
 from grasp.strategy import rules_from_config
 from grasp.workers import WorkerDied, open_pool
 
@@ -67,19 +68,6 @@ def learning_settings(config: GraspConfig, seed: int, training=True) -> Learning
 
 
 GRASP_HOLD_S = 0.4  # how long the grasping action goes on before a grasp is tested
-FALL_DROP_M = 0.02  # a centre of mass this far below its start: tipped over, or fallen
-
-
-def object_lost(learner_config, start_com, com):
-    """Why an episode ends with the object out of reach ("knocked away", "fell"), or None:
-    its centre of mass pushed across by more than `knocked_away_m`, or dropped."""
-    if np.linalg.norm(com[:2] - start_com[:2]) > learner_config.knocked_away_m:
-        return "knocked away"
-    if com[2] < start_com[2] - FALL_DROP_M:
-        return "fell"
-    return None
-
-
 # The grasp tests of `learner.grasp_test`: the evaluation's judge in brief (a 6 cm lift; then,
 # for "shake", pushes of 0.2 s along each axis).
 GRASP_TEST_SETTINGS = {
@@ -118,16 +106,6 @@ class EpisodeResult:
     sim_s: float
     error: str = None  # why the simulation failed (then end is "failed"), or None
     grasp_tests: int = 0  # how many grasps were tested (learner.grasp_test)
-
-
-# What a failing simulation raises: Drake's solver and geometry errors (RuntimeError), a
-# non-finite state refused by the learner (ValueError).
-SIMULATION_ERRORS = (RuntimeError, ValueError)
-
-
-def _first_line(error: Exception) -> str:
-    text = str(error).strip()
-    return f"{type(error).__name__}: {text.splitlines()[0] if text else ''}"
 
 
 def at_training_step(config: GraspConfig) -> GraspConfig:
@@ -175,20 +153,18 @@ class TrainingWorld:
         learner.settings = learning_settings(config, seed, training)
         learner.reseed(seed)
         learner.decisions = []
-        context = self.simulator.get_mutable_context()
         drawn = index if config.learner.start_draws and training else None
-        context.SetTimeStateAndParametersFrom(self.start_context(self.grasp, start_index,
-                                                                 drawn))
-        self.grasp.clear_reward_log(context)
-        self.simulator.Initialize()
+        loop = DecisionLoop(self.grasp, self.simulator)
+        loop.begin(self.start_context(self.grasp, start_index, drawn))
+        context = loop.context
         steps = int(round(config.learner.episode_time_s / self.dt))
         wall_start = time.perf_counter()
         run = _EpisodeRun()
         try:
-            self._advance(steps, context, run)
+            self._advance(loop, steps, run)
         except SIMULATION_ERRORS as e:
             # A failed simulation is logged and its updates discarded; training goes on.
-            run.end, run.error = "failed", _first_line(e)
+            run.end, run.error = "failed", error_line(e)
         # The reward received at decision k is the one the loop read at k·Δ (a grasp that
         # failed its test earns no Rq there).
         decisions = [(state, action, None if k == 0 else run.rewards[min(k, len(run.rewards)) - 1])
@@ -200,41 +176,22 @@ class TrainingWorld:
             max_epsilon=float(run.max_epsilon), wall_s=time.perf_counter() - wall_start,
             sim_s=context.get_time(), error=run.error, grasp_tests=run.tests)
 
-    def _advance(self, steps, context, run):
-        """The episode's decision steps, recorded into `run`."""
-        config, diagram = self.config, self.grasp.diagram
-        object_port = diagram.GetOutputPort("object_state")
-        p_com = self.grasp.object_body.default_com()
-        _, start_com, _ = object_motion(object_port.Eval(context), p_com)
-        terms_port = diagram.GetOutputPort("reward_terms")
-        total_port = diagram.GetOutputPort("reward")
-        epsilon_port = diagram.GetOutputPort("epsilon")
-        state_port = diagram.GetOutputPort("state")
-        for k in range(1, steps + 1):
-            self.simulator.AdvanceTo(k * self.dt)  # the decision at k·Δ is still pending
-            state = state_port.Eval(context)
-            if not np.all(np.isfinite(state)):
-                raise ValueError(f"non-finite state at t = {context.get_time():.3f} s")
-            terms = terms_port.Eval(context).copy()
-            reward = total_port.Eval(context)[0]
-            run.max_epsilon = max(run.max_epsilon, epsilon_port.Eval(context)[0])
-            if terms[RQ] > 0:  # a grasp: the episode ends here, as the paper has it
-                run.end = "grasp"
-                if config.learner.grasp_test != "none":
-                    run.tests += 1
-                    if not self._grasp_holds(context):
-                        reward -= config.reward.wq * terms[RQ]
-                        terms[RQ] = 0.0
-                        run.end = "grasp let go"
-                run.terms_sum += terms
-                run.rewards.append(reward)
-                return
+    def _advance(self, loop, steps, run):
+        """The episode's decision steps (the learner in the diagram chooses), into `run`."""
+        for _ in range(steps):
+            decision = loop.advance()  # the decision at its end is still pending
+            run.max_epsilon = max(run.max_epsilon, decision.epsilon)
+            terms, reward = decision.terms, decision.reward
+            if decision.end == "grasp" and self.config.learner.grasp_test != "none":
+                run.tests += 1
+                if not self._grasp_holds(loop.context):
+                    reward -= self.config.reward.wq * terms[RQ]
+                    terms[RQ] = 0.0
+                    decision.end = "grasp let go"
             run.terms_sum += terms
             run.rewards.append(reward)
-            _, position, _ = object_motion(object_port.Eval(context), p_com)
-            lost = object_lost(config.learner, start_com, position)
-            if lost is not None:
-                run.end = lost
+            if decision.end is not None:  # a grasp ends it, as the paper has it, or a loss
+                run.end = decision.end
                 return
 
     def _grasp_holds(self, context) -> bool:

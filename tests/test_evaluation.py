@@ -197,7 +197,8 @@ def test_the_moving_condition_carries_the_object_toward_the_hand():
     import numpy as np
     from pydrake.systems.analysis import Simulator
 
-    from grasp.evaluation import TableDrive, TrialDraw, trial_start
+    from grasp.episode import TableDrive
+    from grasp.evaluation import TrialDraw, trial_start
     from grasp.state import object_motion
     config = load_config()
     grasp = make_grasp_diagram(config)

@@ -271,7 +271,7 @@ def test_a_grasp_is_rewarded_only_when_it_holds_through_the_lift(tmp_path):
 
 
 def test_an_episode_names_how_it_ended():
-    from grasp.training import object_lost
+    from grasp.episode import object_lost
 
     L = load_config().learner  # knocked away beyond 10 cm across; fallen 2 cm below its start
     start = np.array([0.0, 0.0, 0.05])
