@@ -409,15 +409,29 @@ def grasp_share_by_decisions(lengths, grasped, window=50):
     return np.cumsum(lengths).tolist(), trailing_means([bool(g) for g in grasped], window)
 
 
+SB3_FIELDS = ("algo", "environments", "steps", "training_wall_s")  # what the section reads
+
+
 def deep_rl_runs(run: Path) -> list:
     """[(name, sb3.json, episodes, eval summary or None)] of DIR/sb3/*, by name."""
     found = []
     for info_path in sorted((run / SB3_FOLDER).glob("*/sb3.json")):
         folder = info_path.parent
         evaluation = folder / "eval" / "summary.json"
-        found.append((folder.name, _read_json(info_path),
+        info = _read_json(info_path)
+        missing = [k for k in SB3_FIELDS if not isinstance(info, dict) or k not in info]
+        if missing:
+            raise ReportError(f"{info_path}: not the sb3.json grasp train-sb3 writes "
+                              f"(missing {', '.join(missing)})")
+        judged = _read_json(evaluation) if evaluation.exists() else None
+        if judged is not None and not (isinstance(judged, list) and all(
+                isinstance(r, dict) and {"object", "lift_success_rate", "shake_success_rate"}
+                <= set(r) for r in judged)):
+            raise ReportError(f"{evaluation}: not the summary.json grasp eval --objects "
+                              "writes (a list of results by object)")
+        found.append((folder.name, info,
                       read_monitor(folder / "monitor.csv") if (folder / "monitor.csv").exists()
-                      else [], _read_json(evaluation) if evaluation.exists() else None))
+                      else [], judged))
     return found
 
 

@@ -152,6 +152,26 @@ def test_the_report_sets_deep_rl_runs_beside_the_learner(demo_dir, tmp_path):
     assert ">dqn</text>" in svg and ">learned-alone</text>" in svg
 
 
+def test_the_report_names_a_malformed_deep_rl_file(demo_dir, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(demo_dir, copy)
+    dqn = copy / "sb3" / "dqn"
+    (dqn / "eval").mkdir(parents=True)
+    (dqn / "sb3.json").write_text(json.dumps({"algo": "dqn", "steps": 8248}))
+    before = (copy / "index.html").read_text()
+    assert main(["report", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert "sb3.json: not the sb3.json grasp train-sb3 writes" in err
+    assert "environments, training_wall_s" in err and "summary.json" not in err
+    (dqn / "sb3.json").write_text(json.dumps({"algo": "dqn", "steps": 8248, "environments": 2,
+                                              "training_wall_s": 784.2}))
+    (dqn / "eval" / "summary.json").write_text(json.dumps({"box": 0.3}))
+    assert main(["report", str(copy)]) == 2
+    assert "eval/summary.json: not the summary.json grasp eval --objects writes" \
+        in capsys.readouterr().err
+    assert (copy / "index.html").read_text() == before  # nothing half-written
+
+
 def test_report_rebuilds_the_page_from_the_run_directory(demo_dir, tmp_path, capsys):
     copy = tmp_path / "copy"
     shutil.copytree(demo_dir, copy)
