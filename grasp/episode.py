@@ -170,6 +170,9 @@ class DecisionLoop:
     def advance(self, action=None) -> Decision:
         live = self.context
         if action is not None:
+            if self._action is None:
+                raise ValueError("DecisionLoop.advance: this diagram's own learner chooses its "
+                                 "actions; call advance() with no action")
             self._action.FixValue(live, [float(action)])
         self.decisions += 1
         advance_with_drive(self.simulator, self.decisions * self.dt, self.drive, self._forces,

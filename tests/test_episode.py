@@ -52,6 +52,17 @@ def test_a_decision_is_read_at_the_end_of_its_period(box_diagram):
     assert all(d.end is None for d in decisions)  # no grasp yet, nothing lost
 
 
+def test_a_diagram_with_its_own_learner_refuses_an_action(config):
+    from grasp.training import TrainingWorld
+
+    world = TrainingWorld(config)
+    loop = DecisionLoop(world.grasp, world.simulator)
+    loop.begin(world.start_context(world.grasp, 0))
+    with pytest.raises(ValueError, match="own learner chooses"):
+        loop.advance(action_index("close"))
+    assert loop.advance().state.shape == (29,)  # the learner chooses
+
+
 def test_an_evaluation_trial_and_the_environment_step_alike(config):
     """Both drive the same loop: the same draw and actions give the same states, bit for bit."""
     config.evaluation.episode_time_s = 0.6
