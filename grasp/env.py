@@ -75,7 +75,7 @@ class GraspEnv(gym.Env):
         self.simulator = Simulator(self.grasp.diagram)
         self.recorder = recorder_for(self.grasp) if meshcat is not None else None
         self.loop = DecisionLoop(self.grasp, self.simulator)
-        self._step = None  # decisions taken this episode; None before the first reset
+        self._started = False  # step() needs a reset() first
         self._observation = None
 
     # --- the episode ------------------------------------------------------------------
@@ -99,7 +99,7 @@ class GraspEnv(gym.Env):
         self.loop.begin(trial_start(self.grasp, draw, condition, ranges),
                         TableDrive.for_condition(condition, draw,
                                                  ranges.moving_start_distance_m))
-        self._step = 0
+        self._started = True
         if self.recorder is not None:
             self.recorder.visualizer.DeleteRecording()
             self.recorder.start()
@@ -108,12 +108,11 @@ class GraspEnv(gym.Env):
                                           "time_s": self.loop.context.get_time()}
 
     def step(self, action):
-        if self._step is None:
+        if not self._started:
             raise RuntimeError("GraspEnv.step: call reset() first")
         if not self.action_space.contains(action):
             raise ValueError(f"GraspEnv.step: action must be an integer from 0 to "
                              f"{self.action_space.n - 1}, got {action!r}")
-        self._step += 1
         try:
             decision = self.loop.advance(action)
         except SIMULATION_ERRORS as e:
@@ -124,7 +123,7 @@ class GraspEnv(gym.Env):
                 "end": "failed", "time_s": self.loop.context.get_time()}
         self._observation = decision.state
         terminated = decision.end is not None
-        truncated = not terminated and self._step >= self.max_steps
+        truncated = not terminated and self.loop.decisions >= self.max_steps
         info = {"terms": dict(zip(TERM_NAMES, map(float, decision.terms))),
                 "epsilon": decision.epsilon, "time_s": self.loop.context.get_time(),
                 "end": decision.end or ("time limit" if truncated else None)}
@@ -145,7 +144,7 @@ class GraspEnv(gym.Env):
     def close(self):
         self.recorder = None
         self.simulator = None
-        self._step = None
+        self._started = False
 
 
 if ENV_ID not in gym.registry:
