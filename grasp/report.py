@@ -49,12 +49,19 @@ def read_episodes(path: Path) -> list:
 
 
 # --- images -------------------------------------------------------------------------------
-def svg_plot(series, x_label, y_label, title, width=640, height=300, y_range=None):
+def _tick(value) -> str:
+    return f"{value:,.0f}" if abs(value) >= 1000 else f"{value:.3g}"
+
+
+def svg_plot(series, x_label, y_label, title, width=640, height=300, y_range=None,
+             markers=False):
     """A line plot as SVG text. series: [(label, xs, ys, colour)]. With `y_range` (low, high)
     every series shares the left axis; without, the first is on the left axis and a second
-    (if any) is scaled to its own range and labelled on the right."""
+    (if any) is scaled to its own range and labelled on the right. With `markers`, each point
+    is also drawn as a dot (a series of one point shows)."""
     own_axes = y_range is None
-    left, top, bottom = 60, 30, 45
+    legend_rows = (len(series) + 3) // 4  # four labels a row, beneath the plot
+    left, top, bottom = 60, 30, 45 + 16 * legend_rows
     right = 60 if own_axes and len(series) > 1 else 20
     w, h = width - left - right, height - top - bottom
     parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
@@ -74,25 +81,28 @@ def svg_plot(series, x_label, y_label, title, width=640, height=300, y_range=Non
                 y0, y1 = y0 - 0.5, y1 + 0.5
         else:
             y0, y1 = y_range
-        points = " ".join(f"{left + w * (x - x0) / (x1 - x0):.1f},"
-                          f"{top + h * (1 - (y - y0) / (y1 - y0)):.1f}"
-                          for x, y in zip(xs, ys) if y is not None)
+        xy = [(left + w * (x - x0) / (x1 - x0), top + h * (1 - (y - y0) / (y1 - y0)))
+              for x, y in zip(xs, ys) if y is not None]
+        points = " ".join(f"{px:.1f},{py:.1f}" for px, py in xy)
         parts.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.8" '
                      f'points="{points}"/>')
+        if markers:
+            parts.extend(f'<circle cx="{px:.1f}" cy="{py:.1f}" r="3" fill="{colour}"/>'
+                         for px, py in xy)
         if own_axes or k == 0:
             axis_x, anchor = (left - 6, "end") if k == 0 else (left + w + 6, "start")
             tint = colour if own_axes else "black"
             for frac in (0.0, 0.5, 1.0):
                 value = y0 + frac * (y1 - y0)
                 parts.append(f'<text x="{axis_x}" y="{top + h * (1 - frac) + 4:.1f}" '
-                             f'text-anchor="{anchor}" fill="{tint}">{value:.3g}</text>')
-        parts.append(f'<text x="{left + 8 + 150 * (k % 4)}" y="{top + 16 + 14 * (k // 4)}" '
+                             f'text-anchor="{anchor}" fill="{tint}">{_tick(value)}</text>')
+        parts.append(f'<text x="{left + 150 * (k % 4)}" y="{top + h + 54 + 16 * (k // 4)}" '
                      f'fill="{colour}">{html.escape(label)}</text>')
     for frac in (0.0, 0.5, 1.0):
         value = x0 + frac * (x1 - x0)
         parts.append(f'<text x="{left + w * frac:.1f}" y="{top + h + 16}" '
-                     f'text-anchor="middle">{value:.3g}</text>')
-    parts.append(f'<text x="{left + w / 2}" y="{height - 8}" text-anchor="middle">'
+                     f'text-anchor="middle">{_tick(value)}</text>')
+    parts.append(f'<text x="{left + w / 2}" y="{top + h + 34}" text-anchor="middle">'
                  f'{html.escape(x_label)}</text>')
     parts.append(f'<text x="14" y="{top + h / 2}" text-anchor="middle" '
                  f'transform="rotate(-90 14 {top + h / 2})">{html.escape(y_label)}</text>')
@@ -387,9 +397,12 @@ RUNS = {"learned": ("episodes.jsonl", "validation.jsonl"),
         "learned-alone": ("episodes_alone.jsonl", "validation_alone.jsonl")}
 
 
-# --- the optional deep-RL section ----------------------------------------------------------
+# --- the optional section: deep RL and other training runs beside the demo's learners -------
 SB3_FOLDER = "sb3"  # DIR/sb3/<name>/: a grasp train-sb3 run, judged into DIR/sb3/<name>/eval
+TRAIN_FOLDER = "train"  # DIR/train/<name>/: a grasp train run, judged into .../<name>/eval
 SB3_COLOURS = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2")
+TRAIN_COLOURS = ("#17becf", "#bcbd22", "#7f7f7f", "#ff7f0e")
+LIFT_TARGET = 0.8  # the box lift the issue asks how many decisions each learner needs for
 
 
 def read_monitor(path: Path) -> list:
@@ -409,81 +422,177 @@ def grasp_share_by_decisions(lengths, grasped, window=50):
     return np.cumsum(lengths).tolist(), trailing_means([bool(g) for g in grasped], window)
 
 
+def validation_by_decisions(episodes, validation):
+    """(decisions simulated by each validation check, its lift rate): a check after E
+    episodes comes after the decisions of episodes 0 to E - 1."""
+    lengths = [e["length"] for e in sorted(episodes, key=lambda e: e["episode"])]
+    done = np.concatenate([[0], np.cumsum(lengths)])
+    checks = [r for r in validation if r["episodes"] < len(done)]
+    return ([int(done[r["episodes"]]) for r in checks],
+            [r["lift_success_rate"] for r in checks])
+
+
+def first_reaching(decisions, rates, target=LIFT_TARGET):
+    """The fewest decisions after which the rate reached `target` (None: never)."""
+    return next((d for d, r in sorted(zip(decisions, rates)) if r >= target - 1e-9), None)
+
+
 SB3_FIELDS = ("algo", "environments", "steps", "training_wall_s")  # what the section reads
+EVAL_KEYS = {"object", "lift_success_rate", "shake_success_rate"}
+
+
+def _judged(path: Path):
+    """DIR/.../summary.json of grasp eval --objects (None where not judged yet)."""
+    if not path.exists():
+        return None
+    judged = _read_json(path)
+    if not (isinstance(judged, list) and all(isinstance(r, dict) and EVAL_KEYS <= set(r)
+                                             for r in judged)):
+        raise ReportError(f"{path}: not the summary.json grasp eval --objects writes (a list "
+                          "of results by object)")
+    return {r["object"]: r for r in judged}
+
+
+def judged_snapshots(folder: Path) -> list:
+    """[(steps, results by object)] of the snapshots judged into
+    snapshots/model_<steps>_steps/summary.json (grasp eval --objects ... --out that folder)."""
+    found = []
+    for path in (folder / "snapshots").glob("model_*_steps/summary.json"):
+        steps = path.parent.name[len("model_"):-len("_steps")]
+        if steps.isdigit():
+            found.append((int(steps), _judged(path)))
+    return sorted(found)
 
 
 def deep_rl_runs(run: Path) -> list:
-    """[(name, sb3.json, episodes, eval summary or None)] of DIR/sb3/*, by name."""
+    """[(name, sb3.json, episodes, eval results by object or None, judged snapshots)] of
+    DIR/sb3/*, by name."""
     found = []
     for info_path in sorted((run / SB3_FOLDER).glob("*/sb3.json")):
         folder = info_path.parent
-        evaluation = folder / "eval" / "summary.json"
         info = _read_json(info_path)
         missing = [k for k in SB3_FIELDS if not isinstance(info, dict) or k not in info]
         if missing:
             raise ReportError(f"{info_path}: not the sb3.json grasp train-sb3 writes "
                               f"(missing {', '.join(missing)})")
-        judged = _read_json(evaluation) if evaluation.exists() else None
-        if judged is not None and not (isinstance(judged, list) and all(
-                isinstance(r, dict) and {"object", "lift_success_rate", "shake_success_rate"}
-                <= set(r) for r in judged)):
-            raise ReportError(f"{evaluation}: not the summary.json grasp eval --objects "
-                              "writes (a list of results by object)")
         found.append((folder.name, info,
                       read_monitor(folder / "monitor.csv") if (folder / "monitor.csv").exists()
-                      else [], judged))
+                      else [], _judged(folder / "eval" / "summary.json"),
+                      judged_snapshots(folder)))
     return found
 
 
-def _deep_rl_section(run: Path, summary, logs) -> str:
-    """Where DIR/sb3 holds deep-RL runs: against the paper's learner, by simulated decisions
-    and training wall time, and judged on the same draws."""
-    runs = deep_rl_runs(run)
-    if not runs:
+def training_runs(run: Path) -> list:
+    """[(name, episodes, validation, training wall s, with rules, eval results or None)] of
+    DIR/train/*: folders grasp train wrote (episodes.jsonl beside policy.npz), by name."""
+    from grasp.config import ConfigError, config_from_yaml
+    from grasp.training import checkpoint_progress
+
+    found = []
+    for log in sorted((run / TRAIN_FOLDER).glob("*/episodes.jsonl")):
+        folder, config_path = log.parent, log.parent / "config.yaml"
+        if not config_path.exists():
+            raise ReportError(f"{config_path}: missing (grasp train writes it beside "
+                              "episodes.jsonl)")
+        try:
+            config = config_from_yaml(config_path.read_text(encoding="utf-8"))
+        except (ConfigError, RuntimeError, ValueError) as e:
+            raise ReportError(f"{config_path}: not the config grasp train writes ({e})") \
+                from None
+        progress = checkpoint_progress(folder)
+        found.append((folder.name, read_episodes(log),
+                      read_episodes(folder / "validation.jsonl"),
+                      progress.wall_s if progress else None, bool(config.learner.strategies),
+                      _judged(folder / "eval" / "summary.json")))
+    return found
+
+
+def _cells(results):
+    return "".join(
+        f"<td>{100 * r['lift_success_rate']:.0f}% / {100 * r['shake_success_rate']:.0f}%"
+        f"</td>" if r else "<td>–</td>" for r in results)
+
+
+def _reached(decisions) -> str:
+    return f"<td>{decisions:,}</td>" if decisions is not None else "<td>not reached</td>"
+
+
+def _beside_learner_section(run: Path, summary, logs) -> str:
+    """Where DIR/sb3 holds deep-RL runs or DIR/train other training runs: set beside the
+    demo's learners, by simulated decisions and training wall time, judged on the same
+    draws, and the box lift against the decisions simulated."""
+    runs, trained = deep_rl_runs(run), training_runs(run)
+    if not runs and not trained:
         return ""
     static = {(e["policy"], e["object"]): e for e in summary["evaluations"]
               if e["condition"] == "static"}
     objects = list(dict.fromkeys(e["object"] for e in summary["evaluations"]))
     wall = {"learned": summary["timing"].get("training_s"),
             "learned-alone": summary["timing"].get("training_alone_s")}
+    rows, shares, lifts = [], [], []
 
-    def cells(results):
-        return "".join(
-            f"<td>{100 * r['lift_success_rate']:.0f}% / {100 * r['shake_success_rate']:.0f}%"
-            f"</td>" if r else "<td>–</td>" for r in results)
-    rows = []
-    for name, episodes in logs.items():
-        rows.append(f"<tr><td>{html.escape(name)} (the paper's learner"
-                    f"{', with the rules' if name == 'learned' else ''})</td>"
+    def add_learner(name, label, episodes, validation, wall_s, results, colour):
+        """A row of the table (label) and the plots' lines (name: the legend is short)."""
+        xs, ys = validation_by_decisions(episodes, validation)
+        rows.append(f"<tr><td>{html.escape(label)}</td>"
                     f"<td>{sum(e['length'] for e in episodes):,}</td>"
-                    f"<td>{wall.get(name) or 0:.0f}</td>"
-                    f"{cells([static.get((name, o)) for o in objects])}</tr>")
-    series = [(name, *grasp_share_by_decisions([e["length"] for e in episodes],
-                                               [e["grasped"] for e in episodes]),
-               RUN_COLOURS[name][0]) for name, episodes in logs.items() if episodes]
-    for k, (name, info, episodes, evaluation) in enumerate(runs):
-        judged = {r["object"]: r for r in evaluation} if evaluation else {}
+                    f"<td>{'–' if wall_s is None else f'{wall_s:,.0f}'}</td>{_cells(results)}"
+                    f"{_reached(first_reaching(xs, ys))}</tr>")
+        shares.append((name, *grasp_share_by_decisions(
+            [e["length"] for e in episodes], [e["grasped"] for e in episodes]), colour))
+        if xs:
+            lifts.append((name, xs, ys, colour))
+
+    for name, episodes in logs.items():
+        rules = ", with the rules" if name == "learned" else ""
+        add_learner(name, f"{name} (the paper's learner{rules})", episodes,
+                    read_episodes(run / RUNS[name][1]), wall.get(name),
+                    [static.get((name, o)) for o in objects], RUN_COLOURS[name][0])
+    for k, (name, episodes, validation, wall_s, rules, judged) in enumerate(trained):
+        add_learner(name, f"{name} (grasp train, {len(episodes):,} episodes, "
+                    f"{'with the rules' if rules else 'no rules'})", episodes, validation,
+                    wall_s, [(judged or {}).get(o) for o in objects],
+                    TRAIN_COLOURS[k % len(TRAIN_COLOURS)])
+    for k, (name, info, episodes, judged, snapshots) in enumerate(runs):
+        colour = SB3_COLOURS[k % len(SB3_COLOURS)]
+        points = [(steps, r["box"]["lift_success_rate"]) for steps, r in snapshots if "box" in r]
+        if judged and "box" in judged:
+            points.append((info["steps"], judged["box"]["lift_success_rate"]))
+        points = sorted(dict(points).items())
         rows.append(f"<tr><td>{html.escape(name)} ({html.escape(info['algo'].upper())}, "
                     f"{info['environments']} environments)</td><td>{info['steps']:,}</td>"
-                    f"<td>{info['training_wall_s']:.0f}</td>"
-                    f"{cells([judged.get(o) for o in objects])}</tr>")
+                    f"<td>{info['training_wall_s']:,.0f}</td>"
+                    f"{_cells([(judged or {}).get(o) for o in objects])}"
+                    f"{_reached(first_reaching(*zip(*points)) if points else None)}</tr>")
+        if points:
+            lifts.append((name, [p[0] for p in points], [p[1] for p in points], colour))
         if episodes and all(e["end"] for e in episodes):  # older runs did not log the end
-            series.append((name, *grasp_share_by_decisions(
-                [e["l"] for e in episodes], [e["end"] == "grasp" for e in episodes]),
-                SB3_COLOURS[k % len(SB3_COLOURS)]))
+            shares.append((name, *grasp_share_by_decisions(
+                [e["l"] for e in episodes], [e["end"] == "grasp" for e in episodes]), colour))
     write_atomically(run / "deep_rl.svg", svg_plot(
-        series, "simulated decisions", "share of the last 50 that grasped",
+        shares, "simulated decisions", "share of the last 50 that grasped",
         "Training episodes ending in a grasp, by decisions simulated", y_range=(0.0, 1.0)))
+    most = max((x for _, xs, _, _ in lifts for x in xs), default=1)
+    target = (f"{100 * LIFT_TARGET:.0f}%", [0, most], [LIFT_TARGET] * 2, "#bbbbbb")
+    write_atomically(run / "lift_by_decisions.svg", svg_plot(
+        [target, *lifts], "simulated decisions", "box lift success",
+        "Box lift against the decisions simulated", y_range=(0.0, 1.0), markers=True))
     head = "".join(f"<th>{html.escape(o)} lift / shake</th>" for o in objects)
-    return f"""<h2>Against deep RL</h2>
-<p>Deep-RL baselines trained with <code>grasp train-sb3</code> into {SB3_FOLDER}/&lt;name&gt;
-and judged with <code>grasp eval --objects ... --out {SB3_FOLDER}/&lt;name&gt;/eval</code>; to
-compare on the same draws, judge them with this demo's trials and seed. Decisions are the
-training episodes' (the learner's value iteration and validation are not counted); wall
-times are training's, measured where each ran.</p>
-<table><tr><th>policy</th><th>simulated decisions</th><th>training wall s</th>{head}</tr>
+    return f"""<h2>Against deep RL and other training runs</h2>
+<p>Deep-RL baselines trained with <code>grasp train-sb3</code> into {SB3_FOLDER}/&lt;name&gt;,
+and other runs of the paper's learner trained with <code>grasp train</code> into
+{TRAIN_FOLDER}/&lt;name&gt;, each judged with <code>grasp eval --objects ... --out
+&lt;its folder&gt;/eval</code>; to compare on the same draws, judge them with this demo's
+trials and seed. Decisions are the training episodes' (the learner's value iteration and
+validation are not counted); wall times are training's, measured where each ran. The last
+column is the fewest decisions after which box lift reached {100 * LIFT_TARGET:.0f}%: for the
+paper's learner on its validation draws at each checkpoint, for deep RL on the snapshots judged
+into {SB3_FOLDER}/&lt;name&gt;/snapshots/model_&lt;steps&gt;_steps/ and the final model.</p>
+<table><tr><th>policy</th><th>simulated decisions</th><th>training wall s</th>{head}
+<th>box lift {100 * LIFT_TARGET:.0f}% first after</th></tr>
 {"".join(rows)}
 </table>
+<p><img src="lift_by_decisions.svg" alt="box lift against decisions simulated"></p>
 <p><img src="deep_rl.svg" alt="training episodes ending in a grasp, by decisions"></p>"""
 
 
@@ -549,7 +658,7 @@ the wrist; <i>random</i> picks a basis action uniformly at every decision.</p>
 its grasp succeeds and the other's fails, lost the other way round; the p-value is the exact
 two-sided sign test (McNemar's) on the won and lost draws.</p>
 {_comparisons_table(comparisons) if comparisons else "<p>(no comparisons in this run)</p>"}
-{_deep_rl_section(run, summary, {k: v for k, v in logs.items() if v})}
+{_beside_learner_section(run, summary, {k: v for k, v in logs.items() if v})}
 <h2>Recordings</h2>
 <p>Meshcat recordings of a trial of the learned policy on each object at rest, and of one
 sliding toward the hand: the episode, then the lift and the pushes. Drag to orbit; the

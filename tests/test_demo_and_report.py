@@ -152,6 +152,47 @@ def test_the_report_sets_deep_rl_runs_beside_the_learner(demo_dir, tmp_path):
     assert ">dqn</text>" in svg and ">learned-alone</text>" in svg
 
 
+def test_the_report_sets_other_training_runs_and_snapshots_beside_the_learner(demo_dir,
+                                                                              tmp_path):
+    from grasp.report import first_reaching, validation_by_decisions
+
+    # Checks after 0 and 2 episodes of 10 and 20 decisions: at 0 and at 30 decisions.
+    episodes = [{"episode": k, "length": n, "grasped": g}
+                for k, (n, g) in enumerate([(10, False), (20, True), (30, True)])]
+    checks = [{"episodes": 0, "lift_success_rate": 0.5},
+              {"episodes": 2, "lift_success_rate": 0.9}]
+    assert validation_by_decisions(episodes, checks) == ([0, 30], [0.5, 0.9])
+    assert first_reaching([0, 30], [0.5, 0.9]) == 30
+    assert first_reaching([0, 30], [0.5, 0.7]) is None
+    assert first_reaching([0, 30], [0.8, 0.7]) == 0  # reached before any episode
+    copy = tmp_path / "copy"
+    shutil.copytree(demo_dir, copy)
+    long = copy / "train" / "long"
+    (long / "eval").mkdir(parents=True)
+    shutil.copy(demo_dir / "config_alone.yaml", long / "config.yaml")  # the learner alone
+    (long / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in episodes))
+    (long / "validation.jsonl").write_text("".join(json.dumps(c) + "\n" for c in checks))
+    (long / "eval" / "summary.json").write_text(json.dumps([
+        {"object": "box", "lift_success_rate": 0.75, "shake_success_rate": 0.55}]))
+    dqn = copy / "sb3" / "dqn"
+    (dqn / "snapshots" / "model_4000_steps").mkdir(parents=True)
+    (dqn / "sb3.json").write_text(json.dumps({"algo": "dqn", "steps": 8248, "environments": 2,
+                                              "training_wall_s": 784.2}))
+    (dqn / "snapshots" / "model_4000_steps" / "summary.json").write_text(json.dumps([
+        {"object": "box", "lift_success_rate": 0.85, "shake_success_rate": 0.4}]))
+    assert main(["report", str(copy)]) == 0
+    page = (copy / "index.html").read_text()
+    assert "<td>long (grasp train, 3 episodes, no rules)</td><td>60</td><td>–</td>" \
+           "<td>75% / 55%</td><td>30</td></tr>" in page
+    # Never judged as a whole, but its snapshot after 4,000 steps lifted 85%.
+    assert "<td>dqn (DQN, 2 environments)</td><td>8,248</td><td>784</td><td>–</td>" \
+           "<td>4,000</td></tr>" in page
+    svg = (copy / "lift_by_decisions.svg").read_text()
+    assert ">long</text>" in svg and ">dqn</text>" in svg
+    (long / "config.yaml").unlink()
+    assert main(["report", str(copy)]) == 2
+
+
 def test_the_report_names_a_malformed_deep_rl_file(demo_dir, tmp_path, capsys):
     copy = tmp_path / "copy"
     shutil.copytree(demo_dir, copy)
