@@ -114,11 +114,10 @@ class LearnerSystem(LeafSystem):
         if self.settings.training:
             index, _ = self.q.index_for(state)  # within h of it, or stored now
             # Read once: the choice adds the rules to it, the update bootstraps from it alone.
-            learned = self.q.bootstrap(index, state)
+            learned, tries = self.q.learned_and_tries(index, state)
             values = learned + self.q.rule_bonus(state)
             if self.settings.exploration_bonus > 0:
-                values = values + self.settings.exploration_bonus / np.sqrt(
-                    1.0 + self.q.tries(index, state))
+                values = values + self.settings.exploration_bonus / np.sqrt(1.0 + tries)
         else:
             index, distance = self.q.nearest(state)
             values = self.q.q_near(index, distance, state)

@@ -100,7 +100,7 @@ class QFunction:
         state = np.asarray(state, dtype=float)
         if state.shape != self.scales.shape:
             raise ValueError(f"state must have {len(self.scales)} values, got {state.shape}")
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             raise ValueError("state contains NaN or infinite values")
         return state / self.scales
 
@@ -145,7 +145,8 @@ class QFunction:
         the distance-weighted count of those tries."""
         indices, distances = self._k_nearest_scaled(self.scale(state), self.neighbours)
         near = distances <= self.reach
-        indices, distances = indices[near], distances[near]
+        if not near.all():
+            indices, distances = indices[near], distances[near]
         kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)[:, None]
         weights = kernel * self._visits[indices]
         total = weights.sum(axis=0)
@@ -156,9 +157,7 @@ class QFunction:
     def tries(self, index, state):
         """How often each action has been tried at `state` (at its stored state `index`; with
         several neighbours, around it, weighted by distance): training's exploration reads it."""
-        if self.neighbours > 1:
-            return self._kernel_values(state)[1]
-        return self._visits[index].astype(float)
+        return self.learned_and_tries(index, state)[1]
 
     def add(self, state, values=None):
         """Stores a state (with the initial values, or the given ones); returns its index."""
@@ -228,9 +227,14 @@ class QFunction:
 
     def bootstrap(self, index, state):
         """The learned values a target reads at `state`, aliased by stored state `index`."""
+        return self.learned_and_tries(index, state)[0]
+
+    def learned_and_tries(self, index, state):
+        """`bootstrap` and `tries` from one search of the neighbours: what a training
+        decision reads."""
         if self.neighbours > 1:
-            return self._kernel_values(state)[0]
-        return self._values[index] - self._bonus[index]
+            return self._kernel_values(state)
+        return self._values[index] - self._bonus[index], self._visits[index].astype(float)
 
     def q_near(self, index, distance, state):
         """Q(state, ·) given its nearest stored state and the distance to it: that state's
@@ -245,6 +249,8 @@ class QFunction:
     def q(self, state):
         """Q(s, ·) from the nearest stored state within reach (else the initial values), with
         the strategy rules judged at s."""
+        if self.neighbours > 1 and self._size:  # the kernel's own search finds the nearest
+            return self._kernel_values(state)[0] + self.rule_bonus(state)
         index, distance = self.nearest(state)
         return self.q_near(index, distance, state)
 

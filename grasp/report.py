@@ -402,7 +402,7 @@ SB3_FOLDER = "sb3"  # DIR/sb3/<name>/: a grasp train-sb3 run, judged into DIR/sb
 TRAIN_FOLDER = "train"  # DIR/train/<name>/: a grasp train run, judged into .../<name>/eval
 SB3_COLOURS = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2")
 TRAIN_COLOURS = ("#17becf", "#bcbd22", "#7f7f7f", "#ff7f0e")
-LIFT_TARGET = 0.8  # the box lift the issue asks how many decisions each learner needs for
+LIFT_TARGET = 0.8  # the comparison asks how many decisions each learner needs to lift this
 
 
 def read_monitor(path: Path) -> list:

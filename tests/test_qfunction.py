@@ -128,6 +128,10 @@ def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_pat
     assert q.learned(between)[0] == pytest.approx(6.0)
     assert q.learned(between)[1] == 0.0  # tried nowhere: the initial value
     assert q.tries(a, between)[0] == pytest.approx(3 * np.exp(-0.5))
+    # What a training decision reads, from one search, and the greedy read: the same kernel.
+    learned, tries = q.learned_and_tries(a, between)
+    assert (learned[0], tries[0]) == (pytest.approx(6.0), pytest.approx(3 * np.exp(-0.5)))
+    assert q.q(between)[0] == pytest.approx(6.0) and q.greedy(between) == 0
     # At a itself: kernels 1 and e^-2 (2 units at width 1).
     w = 2 * np.exp(-2.0)
     assert q.learned(np.zeros(29))[0] == pytest.approx((10.0 + 4.0 * w) / (1.0 + w))
@@ -141,5 +145,7 @@ def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_pat
     near_only.update(i, 0, 10.0, 1.0)
     near_only.update(j, 0, 4.0, 1.0)
     assert near_only.learned(np.zeros(29))[0] == pytest.approx(10.0)
+    assert near_only.q(np.zeros(29))[0] == pytest.approx(10.0)
+    assert make_q(neighbours=2).q(np.zeros(29))[0] == 0.0  # empty: the initial value
     with pytest.raises(ValueError, match="neighbours must be at least 1"):
         make_q(neighbours=0)
