@@ -221,22 +221,31 @@ def bench_learner(out=print, episodes=32):
               "table_training_states": len(real), "query_states": len(queries),
               "backends": backends, "cluster_model": cluster}
     scales = q.scales
+    shipped = load_config().learner  # the read a trained policy makes: its k nearest states
     for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
         # Real training states, then jittered copies of them.
         jittered = jittered_copies(real, scales, size - len(real), rng)
-        table = QFunction(q.state_names, q.action_names, scales, 1e-9)
-        for state in np.vstack([real, jittered])[:size]:
-            table.add(state)
-        times = []
-        for query in queries:
-            t0 = time.perf_counter()
-            table.greedy(query)
-            times.append(time.perf_counter() - t0)
-        report[f"policy_query_us_{label}"] = 1e6 * statistics.median(times)
+        tables = {"": QFunction(q.state_names, q.action_names, scales, 1e-9)}
+        if label == "10k":
+            tables["_shipped"] = QFunction(q.state_names, q.action_names, scales, 1e-9,
+                                           reach=shipped.reach, neighbours=shipped.neighbours,
+                                           kernel_width=shipped.kernel_width)
+        for suffix, table in tables.items():
+            for state in np.vstack([real, jittered])[:size]:
+                table.add(state)
+            times = []
+            for query in queries:
+                t0 = time.perf_counter()
+                table.greedy(query)
+                times.append(time.perf_counter() - t0)
+            report[f"policy_query_us_{label}{suffix}"] = 1e6 * statistics.median(times)
     out(f"learner: {report['decisions_per_s']:.1f} decisions/s in training; parallel speed-up "
         f"x{report['parallel_speedup']:.2f} on 2 workers (same Q: {identical}); policy query "
         f"{report['policy_query_us_1k']:.1f} / {report['policy_query_us_10k']:.1f} / "
-        f"{report['policy_query_us_100k']:.1f} us at 1k / 10k / 100k states (of the {len(q)} "
+        f"{report['policy_query_us_100k']:.1f} us at 1k / 10k / 100k states, the nearest "
+        f"state's values; {report['policy_query_us_10k_shipped']:.1f} us at 10k with the "
+        f"shipped read ({shipped.neighbours} neighbours, kernel width {shipped.kernel_width}) "
+        f"(of the {len(q)} "
         f"states {episodes} training episodes stored, the first {len(real)} and jittered "
         f"copies make the tables, the {len(queries)} of later episodes are the queries; the "
         "paper: 2.9 ms at 10k)")
