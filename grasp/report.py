@@ -520,7 +520,7 @@ def _reached(decisions) -> str:
 def _beside_learner_section(run: Path, summary, logs) -> str:
     """Where DIR/sb3 holds deep-RL runs or DIR/train other training runs: set beside the
     demo's learners, by simulated decisions and training wall time, judged on the same
-    draws, and the box lift against the decisions simulated."""
+    draws, and the lift where each trained against the decisions simulated."""
     runs, trained = deep_rl_runs(run), training_runs(run)
     if not runs and not trained:
         return ""
@@ -555,9 +555,11 @@ def _beside_learner_section(run: Path, summary, logs) -> str:
                     TRAIN_COLOURS[k % len(TRAIN_COLOURS)])
     for k, (name, info, episodes, judged, snapshots) in enumerate(runs):
         colour = SB3_COLOURS[k % len(SB3_COLOURS)]
-        points = [(steps, r["box"]["lift_success_rate"]) for steps, r in snapshots if "box" in r]
-        if judged and "box" in judged:
-            points.append((info["steps"], judged["box"]["lift_success_rate"]))
+        trained_on = info.get("object", "box")  # its lift where it trained, as validation's
+        points = [(steps, r[trained_on]["lift_success_rate"]) for steps, r in snapshots
+                  if trained_on in r]
+        if judged and trained_on in judged:
+            points.append((info["steps"], judged[trained_on]["lift_success_rate"]))
         points = sorted(dict(points).items())
         rows.append(f"<tr><td>{html.escape(name)} ({html.escape(info['algo'].upper())}, "
                     f"{info['environments']} environments)</td><td>{info['steps']:,}</td>"
@@ -575,8 +577,9 @@ def _beside_learner_section(run: Path, summary, logs) -> str:
     most = max((x for _, xs, _, _ in lifts for x in xs), default=1)
     target = (f"{100 * LIFT_TARGET:.0f}%", [0, most], [LIFT_TARGET] * 2, "#bbbbbb")
     write_atomically(run / "lift_by_decisions.svg", svg_plot(
-        [target, *lifts], "simulated decisions", "box lift success",
-        "Box lift against the decisions simulated", y_range=(0.0, 1.0), markers=True))
+        [target, *lifts], "simulated decisions", "lift success",
+        "Lift where each trained (the box in the demo), by decisions simulated",
+        y_range=(0.0, 1.0), markers=True))
     head = "".join(f"<th>{html.escape(o)} lift / shake</th>" for o in objects)
     return f"""<h2>Against deep RL and other training runs</h2>
 <p>Deep-RL baselines trained with <code>grasp train-sb3</code> into {SB3_FOLDER}/&lt;name&gt;,
@@ -585,14 +588,15 @@ and other runs of the paper's learner trained with <code>grasp train</code> into
 &lt;its folder&gt;/eval</code>; to compare on the same draws, judge them with this demo's
 trials and seed. Decisions are the training episodes' (the learner's value iteration and
 validation are not counted); wall times are training's, measured where each ran. The last
-column is the fewest decisions after which box lift reached {100 * LIFT_TARGET:.0f}%: for the
+column is the fewest decisions after which lift on the object a run trained on (the box in
+the demo) reached {100 * LIFT_TARGET:.0f}%: for the
 paper's learner on its validation draws at each checkpoint, for deep RL on the snapshots judged
 into {SB3_FOLDER}/&lt;name&gt;/snapshots/model_&lt;steps&gt;_steps/ and the final model.</p>
 <table><tr><th>policy</th><th>simulated decisions</th><th>training wall s</th>{head}
-<th>box lift {100 * LIFT_TARGET:.0f}% first after</th></tr>
+<th>lift {100 * LIFT_TARGET:.0f}% where trained, first after</th></tr>
 {"".join(rows)}
 </table>
-<p><img src="lift_by_decisions.svg" alt="box lift against decisions simulated"></p>
+<p><img src="lift_by_decisions.svg" alt="lift against decisions simulated"></p>
 <p><img src="deep_rl.svg" alt="training episodes ending in a grasp, by decisions"></p>"""
 
 
