@@ -249,7 +249,7 @@ class QFunction:
     def q(self, state):
         """Q(s, ·) from the nearest stored state within reach (else the initial values), with
         the strategy rules judged at s."""
-        if self.neighbours > 1 and self._size:  # the kernel's own search finds the nearest
+        if self.neighbours > 1 and self._size:  # the kernel searches its own k nearest
             return self._kernel_values(state)[0] + self.rule_bonus(state)
         index, distance = self.nearest(state)
         return self.q_near(index, distance, state)
