@@ -277,17 +277,29 @@ def _png_pixels(path: Path) -> np.ndarray:
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+def _headless(args, folder, attempts=3, timeout=90):
+    """Runs headless Chromium on `args` with a fresh profile each time; returns its stdout.
+    A headless run now and then hangs on a busy machine before it renders anything, so a
+    timed-out run is tried again; what the page shows is asserted by the caller."""
+    for attempt in range(attempts):
+        profile = folder / f"chromium-profile-{attempt}"
+        try:
+            return subprocess.run([BROWSER, "--headless", "--no-sandbox", "--disable-gpu",
+                                   "--hide-scrollbars", f"--user-data-dir={profile}", *args],
+                                  capture_output=True, text=True, timeout=timeout).stdout
+        except subprocess.TimeoutExpired:
+            continue
+    pytest.fail(f"headless Chromium timed out {attempts} times on {args[-1]}")
+
+
 @pytest.mark.skipif(BROWSER is None, reason="no Chromium installed (Debian: chromium)")
 def test_the_page_loads_and_the_animation_draws_in_a_browser(demo_dir, tmp_path):
-    flags = [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-             "--allow-file-access-from-files", "--virtual-time-budget=8000"]
-    dom = subprocess.run(flags + ["--dump-dom", (demo_dir / "index.html").as_uri()],
-                         capture_output=True, text=True, timeout=120).stdout
+    flags = ["--allow-file-access-from-files", "--virtual-time-budget=8000"]
+    dom = _headless(flags + ["--dump-dom", (demo_dir / "index.html").as_uri()], tmp_path)
     assert "lift success" in dom and "<iframe" in dom
     shot = tmp_path / "box.png"
-    subprocess.run(flags + ["--window-size=320,240", f"--screenshot={shot}",
-                            (demo_dir / "box.html").as_uri()],
-                   capture_output=True, timeout=120)
+    _headless(flags + ["--window-size=320,240", f"--screenshot={shot}",
+                       (demo_dir / "box.html").as_uri()], tmp_path)
     pixels = _png_pixels(shot)
     # The canvas drew the scene: the table, the hand, the box and shading give hundreds of
     # colours, where a page that failed to start is one flat colour.
@@ -300,9 +312,8 @@ def test_the_page_loads_and_the_animation_draws_in_a_browser(demo_dir, tmp_path)
                                   "learning_curve.svg"])
 def test_the_learning_plots_draw_both_runs_in_a_browser(demo_dir, tmp_path, plot):
     shot = tmp_path / "plot.png"
-    subprocess.run([BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    "--window-size=640,300", f"--screenshot={shot}",
-                    (demo_dir / plot).as_uri()], capture_output=True, timeout=120)
+    _headless(["--window-size=640,300", f"--screenshot={shot}", (demo_dir / plot).as_uri()],
+              tmp_path)
     pixels = _png_pixels(shot).reshape(-1, 3)
 
     def drawn(colour):
