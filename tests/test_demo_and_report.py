@@ -279,8 +279,11 @@ BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 
 def _headless(args, folder, attempts=3, timeout=90):
     """Runs headless Chromium on `args` with a fresh profile each time; returns its stdout.
-    A headless run now and then hangs on a busy machine before it renders anything, so a
-    timed-out run is tried again; what the page shows is asserted by the caller."""
+    Headless Chromium now and then hangs, before rendering or after writing its screenshot
+    without exiting, so a run that times out counts if its screenshot is written and is
+    tried again if not; what the page shows is asserted by the caller."""
+    shot = next((Path(a.split("=", 1)[1]) for a in args if a.startswith("--screenshot=")),
+                None)
     for attempt in range(attempts):
         profile = folder / f"chromium-profile-{attempt}"
         try:
@@ -288,7 +291,8 @@ def _headless(args, folder, attempts=3, timeout=90):
                                    "--hide-scrollbars", f"--user-data-dir={profile}", *args],
                                   capture_output=True, text=True, timeout=timeout).stdout
         except subprocess.TimeoutExpired:
-            continue
+            if shot is not None and shot.exists() and shot.stat().st_size > 0:
+                return ""
     pytest.fail(f"headless Chromium timed out {attempts} times on {args[-1]}")
 
 
