@@ -227,7 +227,9 @@ class QFunction:
 
     def bootstrap(self, index, state):
         """The learned values a target reads at `state`, aliased by stored state `index`."""
-        return self.learned_and_tries(index, state)[0]
+        if self.neighbours > 1:
+            return self._kernel_values(state)[0]
+        return self._values[index] - self._bonus[index]  # the tries are not needed here
 
     def learned_and_tries(self, index, state):
         """`bootstrap` and `tries` from one search of the neighbours: what a training
