@@ -82,7 +82,7 @@ class ControllerConfig:
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
-HAND_CONTACT_MODELS = ("point", "pads")  # scene.hand_contact (grasp.diagram.HAND_MODELS)
+HAND_CONTACT_MODELS = ("point", "pads", "hydroelastic")  # scene.hand_contact (diagram.HAND_MODELS)
 
 
 @dataclass
@@ -103,7 +103,9 @@ class SceneConfig:
     hand_gravity: bool = False
     # The hand's contact geometry: "point" (models/hand.sdf: a capsule per phalanx, a box
     # palm) or "pads" (models/hand_pads.sdf: the same with small pad spheres on the palmar
-    # side, several contact points per segment).
+    # side, several contact points per segment) or "hydroelastic" (models/hand_hydroelastic.sdf:
+    # the same capsules and palm as compliant hydroelastic volumes against rigid-hydroelastic
+    # objects; the plant runs hydroelastic_with_fallback, the table stays on point contact).
     hand_contact: str = "point"
 
 

@@ -1,12 +1,17 @@
 """Reading Drake's contact results: which hand segments touch the object, how hard, how deep.
 
-The hand's geometry has no hydroelastic properties, so every contact of the hand is a point
-pair, whatever the plant's contact model (hydroelastic_with_fallback falls back to points).
+With the point and pads hands every contact is a point pair. With the hydroelastic hand
+(scene.hand_contact) a segment meets an object in a contact patch: it is read as one contact at
+the patch's centroid, along its area-weighted normal, with its net force, its depth (from the
+patch's peak pressure) and the radius of a disc of its area, which the grasp quality turns into
+torsional friction. The hand meets the table in point pairs with every model.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 from pydrake.multibody.plant import CalcContactFrictionFromSurfaceProperties
 
 from grasp import hand
@@ -24,10 +29,22 @@ class HandContact:
     depth_m: float
     hand_geometry: object  # GeometryId of the hand's geometry
     other_geometry: object
+    patch_radius_m: float = 0.0  # a hydroelastic patch's sqrt(area / pi); 0 for a point
 
 
-def hand_contacts(plant, contact_results, hand_bodies):
-    """All contacts between the hand's bodies (a {BodyIndex: name} map) and any other body."""
+def hand_contacts(plant, contact_results, hand_bodies, inspector=None):
+    """All contacts between the hand's bodies (a {BodyIndex: name} map) and any other body.
+    A hydroelastic patch needs `inspector` (a SceneGraphInspector) for its depth."""
+    contacts = _point_contacts(plant, contact_results, hand_bodies)
+    for i in range(contact_results.num_hydroelastic_contacts()):
+        contact = _patch_contact(plant, contact_results.hydroelastic_contact_info(i),
+                                 hand_bodies, inspector)
+        if contact is not None:
+            contacts.append(contact)
+    return contacts
+
+
+def _point_contacts(plant, contact_results, hand_bodies):
     contacts = []
     for i in range(contact_results.num_point_pair_contacts()):
         info = contact_results.point_pair_contact_info(i)
@@ -45,6 +62,50 @@ def hand_contacts(plant, contact_results, hand_bodies):
                                         -np.array(info.contact_force()), pair.depth,
                                         pair.id_B, pair.id_A))
     return contacts
+
+
+def _patch_contact(plant, info, hand_bodies, inspector):
+    surface = info.contact_surface()
+    if inspector is None:
+        raise ValueError("hand_contacts: a hydroelastic contact needs the scene graph's "
+                         "inspector for its depth")
+    body_m = plant.GetBodyFromFrameId(inspector.GetFrameId(surface.id_M())).index()
+    body_n = plant.GetBodyFromFrameId(inspector.GetFrameId(surface.id_N())).index()
+    if (body_m in hand_bodies) == (body_n in hand_bodies):
+        return None
+    areas = np.array([surface.area(f) for f in range(surface.num_faces())])
+    normal = areas @ np.array([surface.face_normal(f) for f in range(surface.num_faces())])
+    normal /= np.linalg.norm(normal)
+    # Drake: face normals point out of N into M; F_Ac_W is the force on M's body.
+    force_on_m = np.array(info.F_Ac_W().translational())
+    if body_m in hand_bodies:
+        hand_body, other, hand_geometry, other_geometry = body_m, body_n, surface.id_M(), \
+            surface.id_N()
+        nhat_W, f_W = -normal, -force_on_m
+    else:
+        hand_body, other, hand_geometry, other_geometry = body_n, body_m, surface.id_N(), \
+            surface.id_M()
+        nhat_W, f_W = normal, force_on_m
+    pressure = surface.tri_e_MN() if surface.is_triangle() else surface.poly_e_MN()
+    peak = max(pressure.EvaluateAtVertex(v) for v in range(surface.num_vertices()))
+    return HandContact(hand_bodies[hand_body], plant.get_body(other).name(),
+                       np.array(surface.centroid()), nhat_W, f_W,
+                       peak * _depth_per_pascal(inspector, hand_geometry), hand_geometry,
+                       other_geometry, math.sqrt(surface.total_area() / math.pi))
+
+
+def _depth_per_pascal(inspector, geometry) -> float:
+    """How deep a compliant geometry is pressed where its pressure is 1 Pa: Drake's pressure
+    field is E d / h, h the depth of its deepest point (a capsule's radius, half a box's least
+    side)."""
+    modulus = inspector.GetProximityProperties(geometry).GetProperty("hydroelastic",
+                                                                     "hydroelastic_modulus")
+    shape = inspector.GetShape(geometry)
+    if isinstance(shape, (Capsule, Cylinder, Sphere)):
+        return shape.radius() / modulus
+    if isinstance(shape, Box):
+        return min(shape.width(), shape.depth(), shape.height()) / 2 / modulus
+    raise ValueError(f"hand_contacts: no depth for a compliant {type(shape).__name__}")
 
 
 def hand_body_map(plant, hand_instance):

@@ -12,6 +12,7 @@ exported ports, by name:
   reward (`reward`, `reward_terms`: Rp, Rc, Rq, Rv, Re), and `effort` (∫ Σ|τ| dt since t = 0).
 """
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,8 +29,8 @@ from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
 from grasp.objects import (ObjectSource, add_package, collision_box_corners,
                            max_surface_distance, package_url, place_object,
-                           prepare_user_object, resolve_object, the_free_body,
-                           top_centre_W)
+                           make_rigid_hydroelastic, prepare_user_object, resolve_object,
+                           the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import TERM_NAMES, RewardSystem, make_effort_integrator
 from grasp.state import GraspStateObserver
@@ -151,12 +152,24 @@ class Scene:
 
 
 # scene.hand_contact (grasp.config.HAND_CONTACT_MODELS): the hand's model file.
-HAND_MODELS = {"point": "hand.sdf", "pads": "hand_pads.sdf"}
+HAND_MODELS = {"point": "hand.sdf", "pads": "hand_pads.sdf",
+               "hydroelastic": "hand_hydroelastic.sdf"}
+
+
+def plant_config(config: GraspConfig):
+    """config.plant, with the contact model the hand's contact geometry needs: a hydroelastic
+    hand runs on hydroelastic_with_fallback (the table keeps point contact)."""
+    if config.scene.hand_contact != "hydroelastic" or \
+            config.plant.contact_model == "hydroelastic_with_fallback":
+        return config.plant
+    plant = copy.copy(config.plant)
+    plant.contact_model = "hydroelastic_with_fallback"
+    return plant
 
 
 def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: ObjectSource) -> Scene:
     """Adds the plant and scene graph with hand, table and object; finalizes the plant."""
-    plant, scene_graph = AddMultibodyPlant(config.plant, builder)
+    plant, scene_graph = AddMultibodyPlant(plant_config(config), builder)
     parser = Parser(plant)
     parser.SetAutoRenaming(True)
     add_package(parser)
@@ -166,6 +179,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     object_instances = object_source.add_to(parser)
     if object_source.path:  # a user's model (the shipped ones carry their own contact and feet)
         prepare_user_object(plant, scene_graph, object_instances)
+    if config.scene.hand_contact == "hydroelastic":
+        make_rigid_hydroelastic(plant, scene_graph, object_instances)
     if not config.scene.hand_gravity:
         plant.set_gravity_enabled(hand_instance, False)
     joints = [plant.GetJointByName(name, hand_instance) for name in hand.HAND_JOINTS]

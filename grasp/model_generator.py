@@ -23,6 +23,15 @@ DENSITY_KG_PER_M3 = 1100.0  # soft tissue and bone, roughly water
 HAND_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=1.0)
 OBJECT_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=0.8)
 TABLE_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=0.5)
+# Compliant hydroelastic (hand_hydroelastic.sdf): each capsule and the palm a soft volume
+# whose pressure grows with depth, against rigid objects, so that a contact is a patch with
+# an area, a pressure field and a torsional resistance. Drake's pressure in a capsule at depth
+# d is E d / r, so a 1 cm capsule pressing 10 N on a face sinks about 1 mm at E = 5 MPa (as
+# point contact does). The hint (1 cm, a capsule's radius) was chosen by measurement: a 5 mm
+# hint resisted a twist a little better (1.5 against 2.0 deg) at half the speed (README).
+# The point-contact values stay for the table, which is not hydroelastic (the plant falls
+# back to point contact there).
+HAND_HYDROELASTIC = dict(HAND_CONTACT, modulus_Pa=5.0e6, resolution_hint_m=0.01)
 
 DIGITS = ("thumb", "index", "middle", "ring", "little")
 
@@ -108,9 +117,14 @@ def _inertial(mass, ixx, iyy, izz, pose=(0, 0, 0, 0, 0, 0), ixy=0.0, ixz=0.0, iy
 """
 
 
-def _contact_props(stiffness_N_per_m, dissipation_s_per_m, mu):
+def _contact_props(stiffness_N_per_m, dissipation_s_per_m, mu, modulus_Pa=None,
+                   resolution_hint_m=None):
+    hydroelastic = "" if modulus_Pa is None else f"""            <drake:compliant_hydroelastic/>
+            <drake:hydroelastic_modulus>{modulus_Pa:.6g}</drake:hydroelastic_modulus>
+            <drake:mesh_resolution_hint>{resolution_hint_m:.6g}</drake:mesh_resolution_hint>
+"""
     return f"""          <drake:proximity_properties>
-            <drake:point_contact_stiffness>{stiffness_N_per_m:.6g}</drake:point_contact_stiffness>
+{hydroelastic}            <drake:point_contact_stiffness>{stiffness_N_per_m:.6g}</drake:point_contact_stiffness>
             <drake:hunt_crossley_dissipation>{dissipation_s_per_m:.6g}</drake:hunt_crossley_dissipation>
             <drake:mu_dynamic>{mu:.6g}</drake:mu_dynamic>
             <drake:mu_static>{mu:.6g}</drake:mu_static>
@@ -225,7 +239,7 @@ def _palm_pads():
                    for j, y in enumerate(PALM_PAD_XY_M))
 
 
-def hand_sdf(pads=False):
+def hand_sdf(pads=False, contact=HAND_CONTACT):
     links, joints, members = [], [], []
     light = (1e-3, 1e-8)  # mass and inertia of the carriage and knuckle links
     for name in ("carriage_x", "carriage_y", "carriage_z"):
@@ -242,7 +256,7 @@ def hand_sdf(pads=False):
     links.append(f"""    <link name="palm">
       <pose relative_to="carriage_z">0 0 0 {math.pi:.9g} 0 0</pose>
 {_inertial(PALM_MASS_KG, *box_inertia(PALM_MASS_KG, PALM_SIZE_M))}{_box_geometry(
-        "palm", PALM_SIZE_M, (0, 0, 0, 0, 0, 0), HAND_CONTACT, SKIN)}{
+        "palm", PALM_SIZE_M, (0, 0, 0, 0, 0, 0), contact, SKIN)}{
         _palm_pads() if pads else ""}    </link>
 """)
     members.append("palm")
@@ -271,7 +285,7 @@ def hand_sdf(pads=False):
             links.append(f"""    <link name="{link}">
       <pose relative_to="{parent}">{_fmt((offset, 0, 0, 0, 0, 0))}</pose>
 {_inertial(mass, *inertia, pose=(length / 2, 0, 0, 0, 0, 0))}{_capsule_geometry(
-                link, radius, length, pose, HAND_CONTACT, color)}{
+                link, radius, length, pose, contact, color)}{
                 _phalanx_pads(link, radius, length) if pads else ""}    </link>
 """)
             # Flexion about -y curls the digit toward +z of its base (the palm side).
@@ -513,6 +527,7 @@ def table_sdf():
 GENERATORS = {
     "hand.sdf": hand_sdf,
     "hand_pads.sdf": lambda: hand_sdf(pads=True),
+    "hand_hydroelastic.sdf": lambda: hand_sdf(contact=HAND_HYDROELASTIC),
     "box.sdf": box_sdf,
     "mug.sdf": mug_sdf,
     "banana.sdf": banana_sdf,

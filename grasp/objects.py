@@ -16,8 +16,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import (Box, Capsule, Convex, Cylinder, Mesh, ProximityProperties,
-                              RoleAssign, SceneGraph, Sphere)
+from pydrake.geometry import (AddRigidHydroelasticProperties, Box, Capsule, Convex, Cylinder,
+                              Mesh, ProximityProperties, RoleAssign, SceneGraph, Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, CoulombFriction,
@@ -27,6 +27,10 @@ from pydrake.systems.framework import DiagramBuilder
 
 from grasp.atomic import atomic_output
 from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
+
+# Rigid hydroelastic objects (against the hydroelastic hand): the surface mesh of a curved
+# shape is made at this resolution, finer than the hand's 1 cm capsules.
+RIGID_RESOLUTION_HINT_M = 0.005
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 PACKAGE_NAME = "grasp_models"
@@ -304,6 +308,21 @@ def prepare_user_object(plant: MultibodyPlant, scene_graph: SceneGraph, instance
             scene_graph.AssignRole(plant.get_source_id(), geometry, properties,
                                    RoleAssign.kReplace)
         _add_feet(plant, scene_graph, body, geometries)
+
+
+def make_rigid_hydroelastic(plant: MultibodyPlant, scene_graph: SceneGraph, instances):
+    """Before the plant is finalized: every collision geometry of the objects' free bodies that
+    has no hydroelastic compliance of its own becomes rigid hydroelastic, so that the compliant
+    hand meets it in a contact patch (a pair with neither falls back to point contact)."""
+    inspector = scene_graph.model_inspector()
+    for body in _free_bodies(plant, instances):
+        for geometry in plant.GetCollisionGeometriesForBody(body):
+            properties = ProximityProperties(inspector.GetProximityProperties(geometry))
+            if properties.HasProperty("hydroelastic", "compliance_type"):
+                continue
+            AddRigidHydroelasticProperties(RIGID_RESOLUTION_HINT_M, properties)
+            scene_graph.AssignRole(plant.get_source_id(), geometry, properties,
+                                   RoleAssign.kReplace)
 
 
 def _free_bodies(plant, instances):

@@ -1,8 +1,10 @@
-"""Grasp quality: the Ferrari–Canny epsilon (L1) of point contacts.
+"""Grasp quality: the Ferrari–Canny epsilon (L1) of point contacts and contact patches.
 
 Each contact's Coulomb cone is approximated by a pyramid of `edges` forces
 f = n + μ (cos θ t1 + sin θ t2) (unit normal component); each edge gives the primitive wrench
-w = [f; (p − c) × f / L]. Epsilon is the radius of the largest ball about the origin inside the
+w = [f; (p − c) × f / L]. A contact patch (a hydroelastic contact) of radius a also resists a
+twist about its normal, up to (2/3) μ a f_n for a disc pressed evenly (the soft-finger model):
+it adds the two wrenches [n; ((p − c) × n ± (2/3) μ a n) / L]. Epsilon is the radius of the largest ball about the origin inside the
 convex hull of all primitive wrenches, and 0 when the origin is not strictly inside it.
 
 How it is fast and still exact. The full hull of 80–160 points in 6-D has thousands of facets
@@ -44,11 +46,13 @@ def _tangents(normals):
     return t1, t2
 
 
-def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None):
-    """The (n·edges) x 6 primitive wrenches, and the torque scale L used.
+def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
+                       patch_radii=None):
+    """The primitive wrenches (n·edges, plus two per patch), and the torque scale L used.
 
     Contacts whose normal has zero length are dropped (no cone can be built there). L is
-    `length` if given, else the largest distance of the points from `center`.
+    `length` if given, else the largest distance of the points from `center`. `patch_radii`
+    (one per contact, m; 0 for a point) adds each patch's torsional wrenches.
     """
     points = _points_array("points", points)
     normals = _points_array("normals", normals)
@@ -67,9 +71,14 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None):
         raise ValueError(f"ferrari_canny: edges must be a positive integer, got {edges}")
     if length is not None and not (np.isfinite(length) and length > 0):
         raise ValueError(f"ferrari_canny: length must be a positive number, got {length}")
+    radii = np.zeros(len(points)) if patch_radii is None else \
+        np.broadcast_to(np.asarray(patch_radii, dtype=float), (len(points),)).copy()
+    if not np.all(np.isfinite(radii)) or np.any(radii < 0):
+        raise ValueError("ferrari_canny: patch_radii must be finite and >= 0")
     norms = np.linalg.norm(normals, axis=1)
     keep = norms > 1e-12
     points, normals, mu = points[keep], normals[keep] / norms[keep, None], mu[keep]
+    radii = radii[keep]
     r = points - center
     if length is None:
         length = float(np.max(np.linalg.norm(r, axis=1))) if len(r) else 0.0
@@ -82,7 +91,15 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None):
               * (np.cos(theta)[None, :, None] * t1[:, None, :]
                  + np.sin(theta)[None, :, None] * t2[:, None, :]))
     torques = np.cross(r[:, None, :], forces) / length
-    return np.concatenate([forces, torques], axis=2).reshape(-1, 6), length
+    wrenches = np.concatenate([forces, torques], axis=2).reshape(-1, 6)
+    patches = radii > 0
+    if not patches.any():
+        return wrenches, length
+    n, twist = normals[patches], (2.0 / 3.0) * (mu * radii)[patches, None] * normals[patches]
+    about = np.cross(r[patches], n)
+    torsion = np.concatenate([np.hstack([n, (about + twist) / length]),
+                              np.hstack([n, (about - twist) / length])])
+    return np.vstack([wrenches, torsion]), length
 
 
 def _usable(wrenches):
@@ -159,16 +176,19 @@ def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
         return _full_hull_epsilon(points)
 
 
-def ferrari_canny(points, normals, center, mu, *, edges=8, length=None) -> float:
+def ferrari_canny(points, normals, center, mu, *, edges=8, length=None,
+                  patch_radii=None) -> float:
     """The L1 Ferrari–Canny epsilon of point contacts given in one frame.
 
     points, normals: (n, 3) contact points and normals pointing into the object; center: the
     object's centre of mass; mu: the friction coefficient (one, or one per contact); edges: the
     friction pyramid's edge count; length: the torque scale L (the object's largest distance
     from its centre of mass to its surface), by default the largest distance of the points from
-    the centre. Degenerate finite input gives 0; NaN or infinite input raises ValueError.
+    the centre; patch_radii: each contact patch's radius (m), 0 for a point contact. Degenerate
+    finite input gives 0; NaN or infinite input raises ValueError.
     """
-    wrenches, _ = primitive_wrenches(points, normals, center, mu, edges=edges, length=length)
+    wrenches, _ = primitive_wrenches(points, normals, center, mu, edges=edges, length=length,
+                                     patch_radii=patch_radii)
     return support_epsilon(wrenches)
 
 

@@ -70,18 +70,20 @@ class GraspQualitySystem(LeafSystem):
 
     def _calc_reading(self, context, abstract_value):
         results = self._contact_port.Eval(context)
-        on_object = [c for c in contacts.hand_contacts(self._plant, results, self._hand_bodies)
+        inspector = self._query_port.Eval(context).inspector()
+        on_object = [c for c in contacts.hand_contacts(self._plant, results, self._hand_bodies,
+                                                       inspector)
                      if c.other == self._object_name]
         _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
         epsilon = 0.0
         if on_object:
-            inspector = self._query_port.Eval(context).inspector()
             epsilon = ferrari_canny(
                 np.array([c.p_WC for c in on_object]), np.array([c.nhat_W for c in on_object]),
                 p_WOcm, np.array([contacts.combined_friction(inspector, c.hand_geometry,
                                                              c.other_geometry)
                                   for c in on_object]),
-                edges=self._edges, length=self._length)
+                edges=self._edges, length=self._length,
+                patch_radii=np.array([c.patch_radius_m for c in on_object]))
         abstract_value.set_value(QualityReading(
             epsilon=epsilon, segments=tuple(sorted({c.segment for c in on_object})),
             contacts=on_object))

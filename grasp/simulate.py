@@ -92,6 +92,7 @@ class GraspProbe:
         self.grasp = grasp
         plant = grasp.plant
         self.hand_bodies = contacts.hand_body_map(plant, grasp.hand_instance)
+        self._inspector = grasp.scene_graph.model_inspector()
         self.object_name = grasp.object_body.name()
         diagram = grasp.diagram
         self._hand_port = diagram.GetOutputPort("hand_state")
@@ -111,7 +112,7 @@ class GraspProbe:
 
     def contacts(self, context):
         return contacts.hand_contacts(self.grasp.plant, self._contact_port.Eval(context),
-                                      self.hand_bodies)
+                                      self.hand_bodies, self._inspector)
 
     def sample(self, context, step, action):
         hand_state = self._hand_port.Eval(context)
