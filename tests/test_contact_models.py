@@ -1,5 +1,6 @@
-"""The hand's contact models (scene.hand_contact): point contact on capsules and a box, and
-the same with pads; what the pads change in a held grasp, and that quality reads every pad."""
+"""The hand's contact models (scene.hand_contact): point contact on capsules and a box, the
+same with pads, and compliant hydroelastic capsules and palm; what pads and patches change in
+a held grasp, and that quality reads every pad and every patch."""
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 
 from grasp.config import ConfigError, load_config, validate
 from grasp.contacts import combined_friction
+from grasp.diagram import plant_config
 from grasp.quality import ferrari_canny
 from grasp.simulate import GraspProbe
 from sequences import run_on_diagram
@@ -43,10 +45,63 @@ def turn_under_twist(hand_contact, torque_Nm=0.1, seconds=0.5):
     return RotationMatrix(before.inverse() @ after).ToAngleAxis().angle()
 
 
-def test_pads_turn_a_twisted_box_less_than_point_contact():
-    point, pads = turn_under_twist("point"), turn_under_twist("pads")
+def test_pads_and_patches_turn_a_twisted_box_less_than_point_contact():
+    point = turn_under_twist("point")
     assert point > np.radians(2)  # the twist turns the box in a point-contact grip ...
-    assert pads < 0.75 * point  # ... and the pads' spread points resist it (measured: half)
+    # ... and the pads' spread points resist it (measured: half), and so do the patches'
+    # areas (measured: 2.0 deg against 4.6).
+    assert turn_under_twist("pads") < 0.75 * point
+    assert turn_under_twist("hydroelastic") < 0.75 * point
+
+
+def test_quality_and_forces_read_every_hydroelastic_patch():
+    grasp, simulator, on_box = held_box("hydroelastic")
+    context = simulator.get_context()
+    plant_context = grasp.plant.GetMyContextFromRoot(context)
+    segments = [c.segment for c in on_box]
+    assert len(segments) == len(set(segments)) >= 4  # one patch per touching segment
+    assert all(c.patch_radius_m > 0 for c in on_box)
+    # Held still, the patches' forces carry the box's weight, and every normal points into it.
+    weight_W = grasp.object_body.get_mass(plant_context) * \
+        grasp.plant.gravity_field().gravity_vector()
+    np.testing.assert_allclose(np.sum([c.f_W for c in on_box], axis=0), -weight_W,
+                               atol=0.03 * np.linalg.norm(weight_W))
+    p_WOcm = grasp.plant.EvalBodyPoseInWorld(plant_context, grasp.object_body) \
+        .multiply(grasp.object_body.default_com())
+    assert all(np.dot(c.nhat_W, p_WOcm - c.p_WC) > 0 for c in on_box)
+    # The depth read from the peak pressure is the overlap of the shapes: exact for the palm
+    # (a box, meshed exactly), within the coarse capsule mesh's error for the phalanges.
+    query = grasp.scene_graph.get_query_output_port().Eval(
+        grasp.scene_graph.GetMyContextFromRoot(context))
+    for c in on_box:
+        overlap = -query.ComputeSignedDistancePairClosestPoints(c.hand_geometry,
+                                                                 c.other_geometry).distance
+        assert c.depth_m == pytest.approx(overlap, abs=5e-5 if c.segment == "palm" else 6e-4)
+    # The diagram's epsilon is Ferrari-Canny over every patch with its torsional friction,
+    # at least that of the same contacts as points.
+    inspector = grasp.scene_graph.model_inspector()
+    reading = grasp.quality.reading(grasp.quality.GetMyContextFromRoot(context))
+    assert len(reading.contacts) == len(on_box)
+    args = (np.array([c.p_WC for c in on_box]), np.array([c.nhat_W for c in on_box]), p_WOcm,
+            np.array([combined_friction(inspector, c.hand_geometry, c.other_geometry)
+                      for c in on_box]))
+    expected = ferrari_canny(*args, length=grasp.object_length_m,
+                             patch_radii=[c.patch_radius_m for c in on_box])
+    epsilon = grasp.diagram.GetOutputPort("epsilon").Eval(context)[0]
+    assert epsilon >= ferrari_canny(*args, length=grasp.object_length_m) > 0
+    assert epsilon == pytest.approx(expected, rel=1e-9)
+    assert grasp.diagram.GetOutputPort("segments_in_contact").Eval(context)[0] == \
+        len([s for s in segments if s != "palm"])
+
+
+def test_the_hydroelastic_hand_runs_its_plant_on_hydroelastic_with_fallback():
+    config = load_config()
+    config.scene.hand_contact = "hydroelastic"
+    validate(config)
+    assert plant_config(config).contact_model == "hydroelastic_with_fallback"
+    assert config.plant.contact_model == "point"  # the config itself is left as it was
+    config.scene.hand_contact = "point"
+    assert plant_config(config).contact_model == "point"
 
 
 def test_quality_reads_every_pad_contact():
@@ -80,5 +135,5 @@ def test_an_unknown_hand_contact_model_is_named():
     config = load_config()
     config.scene.hand_contact = "hydro"
     with pytest.raises(ConfigError, match="scene.hand_contact 'hydro': expected one of point, "
-                                          "pads"):
+                                          "pads, hydroelastic"):
         validate(config)

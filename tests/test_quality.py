@@ -29,6 +29,28 @@ def test_two_hard_contacts_give_zero():
     assert ferrari_canny(points, normals, [0, 0, 0.05], 0.8) == 0.0
 
 
+def test_two_contact_patches_resist_the_twist_that_two_points_cannot():
+    """The same two contacts as above as patches of 5 mm radius (soft fingers): each adds
+    [n; (r x n ± (2/3) mu a n) / L], and the pair becomes a grasp."""
+    points = [[0.03, 0, 0.05], [-0.03, 0, 0.05]]
+    normals = [[-1, 0, 0], [1, 0, 0]]
+    wrenches, length = primitive_wrenches(points, normals, [0, 0, 0.05], 0.8,
+                                          patch_radii=[0.005, 0.005])
+    assert length == pytest.approx(0.03) and wrenches.shape == (2 * 8 + 2 * 2, 6)
+    # By hand: r x n = 0 (r along n), twist (2/3) 0.8 0.005 = 0.0026667 N m per N, / L.
+    twist = 2 / 3 * 0.8 * 0.005 / 0.03
+    np.testing.assert_allclose(wrenches[16], [-1, 0, 0, -twist, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(wrenches[18], [-1, 0, 0, twist, 0, 0], atol=1e-12)
+    epsilon = ferrari_canny(points, normals, [0, 0, 0.05], 0.8, patch_radii=[0.005, 0.005])
+    assert epsilon > 0 and epsilon == pytest.approx(hull_epsilon(wrenches), rel=1e-9)
+    # Point contacts (radius 0) are the plain pyramid, unchanged.
+    plain, _ = primitive_wrenches(points, normals, [0, 0, 0.05], 0.8)
+    np.testing.assert_array_equal(
+        primitive_wrenches(points, normals, [0, 0, 0.05], 0.8, patch_radii=[0, 0])[0], plain)
+    with pytest.raises(ValueError, match="patch_radii"):
+        ferrari_canny(points, normals, [0, 0, 0.05], 0.8, patch_radii=[-0.001, 0.0])
+
+
 def test_degenerate_finite_input_gives_zero_and_never_raises():
     assert ferrari_canny(np.zeros((0, 3)), np.zeros((0, 3)), [0, 0, 0], 0.5) == 0.0
     # One contact: 8 wrenches that cannot span wrench space.
