@@ -36,7 +36,8 @@ class ConfigError(ValueError):
 
 
 def _default_plant():
-    # Point contact: hydroelastic capsules ran about 8 times slower for the same grasps.
+    # Point contact; scene.hand_contact: hydroelastic runs the plant on hydroelastic_with_fallback
+    # (grasp.diagram.plant_config).
     # 'lagged' is Drake's default SAP-family approximation; TAMSI is deprecated.
     return MultibodyPlantConfig(time_step=0.001, contact_model="point",
                                 discrete_contact_approximation="lagged")

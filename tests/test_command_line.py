@@ -264,5 +264,6 @@ def test_bench_json_says_where_it_wrote_and_does_not_print_the_json(tmp_path, mo
     assert report["objects"]["box"]["sim_steps_per_s"]["median"] > 0
     # Each contact model timed in the same run, against point contact.
     models = report["contact_models"]
-    assert models["point"]["slowdown"] == 1.0 and models["pads"]["median"] > 0
+    assert models["point"]["slowdown"] == 1.0
+    assert models["pads"]["median"] > 0 and models["hydroelastic"]["median"] > 0
     assert "contact models on the box: point" in out
