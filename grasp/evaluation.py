@@ -384,8 +384,11 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
                       standard_shake_success=verdict.standard_shake_success,
                       standard_shake=verdict.standard_shake, error=None)
     except Exception as e:  # noqa: BLE001: whatever a trial raises fails that trial alone
-        record.update(lift_success=False, shake_success=False, standard_shake_success=False,
-                      standard_shake=[], error=error_line(e))
+        # It fails the standard test too, where that test was to run.
+        standard = judge_settings.standard_push_time_s > 0 and recorder is None
+        record.update(lift_success=False, shake_success=False,
+                      standard_shake_success=False if standard else None,
+                      standard_shake=[] if standard else None, error=error_line(e))
         record.setdefault("epsilon_at_end", 0.0)
         record.setdefault("segments_in_contact", 0)
     finally:

@@ -300,6 +300,7 @@ def test_a_trial_that_raises_fails_alone_and_the_evaluation_goes_on():
 
     config = load_config()
     config.evaluation.episode_time_s = 2.5
+    config.evaluation.standard_shake_time_s = 0.0
     policy = _FailsOnTrial(trial_seed(3, 1))
     result = evaluate(config, resolve_object("box"), policy, 3, 3, workers=1, out=lambda _: None)
     errors = [r["error"] for r in result["per_trial"]]
@@ -307,3 +308,6 @@ def test_a_trial_that_raises_fails_alone_and_the_evaluation_goes_on():
     assert errors[1] == "ValueError: state of 29 values has a NaN"
     assert result["failed_simulations"] == 1 and result["trials"] == 3
     assert result["per_trial"][0]["lift_success"] and not result["per_trial"][1]["lift_success"]
+    # With the standard test off, the failed trial is not counted as failing it.
+    assert result["per_trial"][1]["standard_shake_success"] is None
+    assert result["standard_shake_success_rate"] is None
