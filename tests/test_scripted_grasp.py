@@ -10,8 +10,8 @@ from grasp.simulate import (SCRIPTED_GRASP, held_grasp_summary, parse_action_seq
                             run_sequence)
 
 
-def scripted_grasp(name, yaw=0.0):
-    config = load_config()
+def scripted_grasp(name, yaw=0.0, config_path=None):
+    config = load_config(config_path)
     config.scene.object = name
     config.scene.object_yaw_rad = yaw
     grasp = make_grasp_diagram(config)
@@ -80,3 +80,19 @@ def test_pressing_sums_each_parts_forces_along_their_normals():
 def test_one_configuration_gives_one_result():
     a, b = scripted_grasp("box", 0.3), scripted_grasp("box", 0.3)
     np.testing.assert_array_equal(a.samples[-1].p_PO_m, b.samples[-1].p_PO_m)
+
+
+def test_the_firm_grip_changes_only_the_finger_gains_and_squeezes_harder():
+    from grasp.config import CONFIG_DIR
+
+    path = CONFIG_DIR / "firm_grip.yaml"
+    firm, shipped = load_config(path), load_config()
+    assert firm.controller.finger.kp == 3 * shipped.controller.finger.kp
+    firm.controller.finger = shipped.controller.finger
+    assert repr(firm.plant) == repr(shipped.plant)  # a bound struct, compared by its fields
+    firm.plant = shipped.plant
+    assert firm == shipped
+    # The scripted box grasp, held: the thumb presses more than half as hard again.
+    pressing = [held_grasp_summary(scripted_grasp("box", config_path=p))["pressing_N"]["thumb"]
+                for p in (None, path)]
+    assert pressing[1] > 1.5 * pressing[0]  # measured: 24.9 N against 10.2 N
