@@ -74,7 +74,10 @@ def _patch_contact(plant, info, hand_bodies, inspector):
     if (body_m in hand_bodies) == (body_n in hand_bodies):
         return None
     areas = np.array([surface.area(f) for f in range(surface.num_faces())])
-    normal = areas @ np.array([surface.face_normal(f) for f in range(surface.num_faces())])
+    normal = areas @ np.array([surface.face_normal(f) for f in range(surface.num_faces())]) \
+        if len(areas) else np.zeros(3)
+    if not np.linalg.norm(normal) > 0:
+        return None  # a patch of no area: no contact to read
     normal /= np.linalg.norm(normal)
     # Drake: face normals point out of N into M; F_Ac_W is the force on M's body.
     force_on_m = np.array(info.F_Ac_W().translational())

@@ -4,8 +4,9 @@ Each contact's Coulomb cone is approximated by a pyramid of `edges` forces
 f = n + μ (cos θ t1 + sin θ t2) (unit normal component); each edge gives the primitive wrench
 w = [f; (p − c) × f / L]. A contact patch (a hydroelastic contact) of radius a also resists a
 twist about its normal, up to (2/3) μ a f_n for a disc pressed evenly (the soft-finger model):
-it adds the two wrenches [n; ((p − c) × n ± (2/3) μ a n) / L]. Epsilon is the radius of the largest ball about the origin inside the
-convex hull of all primitive wrenches, and 0 when the origin is not strictly inside it.
+it adds the two wrenches [n; ((p − c) × n ± (2/3) μ a n) / L]. Epsilon is the radius of the
+largest ball about the origin inside the convex hull of all primitive wrenches, and 0 when the
+origin is not strictly inside it.
 
 How it is fast and still exact. The full hull of 80–160 points in 6-D has thousands of facets
 (about 26 ms and 114 ms with scipy's Qhull), yet only the facet nearest the origin matters.

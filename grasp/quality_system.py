@@ -2,9 +2,10 @@
 
 Inputs `contact_results` (the plant's), `object_state` (the object's q, v) and `geometry_query`
 (the scene graph's, for the friction in the context: evaluation draws it per trial). It uses
-only the contacts between the hand and the target object, with each contact's friction as the
-plant combines it and the torque scale L of the object's geometry (its largest distance from its
-centre of mass to its surface). Outputs:
+only the contacts between the hand and the target object (point pairs, or hydroelastic patches
+with their torsional friction), with each contact's friction as the plant combines it and the
+torque scale L of the object's geometry (its largest distance from its centre of mass to its
+surface). Outputs:
 - `epsilon`: the quality, 0 when not force closure;
 - `segments_in_contact`: how many of the 15 phalanges touch the object;
 - `contact_flags`: 1 for each hand body touching the object, in hand.HAND_BODIES order (palm
