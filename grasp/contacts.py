@@ -32,9 +32,9 @@ class HandContact:
     patch_radius_m: float = 0.0  # a hydroelastic patch's sqrt(area / pi); 0 for a point
 
 
-def hand_contacts(plant, contact_results, hand_bodies, inspector=None):
-    """All contacts between the hand's bodies (a {BodyIndex: name} map) and any other body.
-    A hydroelastic patch needs `inspector` (a SceneGraphInspector) for its depth."""
+def hand_contacts(plant, contact_results, hand_bodies, inspector):
+    """All contacts between the hand's bodies (a {BodyIndex: name} map) and any other body;
+    `inspector` (a SceneGraphInspector) tells a hydroelastic patch's bodies and depth."""
     contacts = _point_contacts(plant, contact_results, hand_bodies)
     for i in range(contact_results.num_hydroelastic_contacts()):
         contact = _patch_contact(plant, contact_results.hydroelastic_contact_info(i),
@@ -66,9 +66,6 @@ def _point_contacts(plant, contact_results, hand_bodies):
 
 def _patch_contact(plant, info, hand_bodies, inspector):
     surface = info.contact_surface()
-    if inspector is None:
-        raise ValueError("hand_contacts: a hydroelastic contact needs the scene graph's "
-                         "inspector for its depth")
     body_m = plant.GetBodyFromFrameId(inspector.GetFrameId(surface.id_M())).index()
     body_n = plant.GetBodyFromFrameId(inspector.GetFrameId(surface.id_N())).index()
     if (body_m in hand_bodies) == (body_n in hand_bodies):
