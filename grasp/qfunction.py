@@ -26,6 +26,12 @@ class PolicyFileError(ValueError):
     """A saved Q-function that cannot be loaded: missing, truncated, or of another kind."""
 
 
+def _widened(bound):
+    """A search bound a little wider than `bound`, so that rounding in the k-d tree's own
+    distances never drops a state that the exact test against `bound` keeps."""
+    return bound * (1.0 + 1e-9) + 1e-12
+
+
 class QFunction:
     def __init__(self, state_names, action_names, scales, novelty_threshold, *,
                  initial_value=0.0, rebuild_every=128, metadata=None, reach=np.inf,
@@ -108,11 +114,14 @@ class QFunction:
         """(index, scaled distance) of the nearest stored state; (-1, inf) when empty."""
         return self._nearest_scaled(self.scale(state))
 
-    def _nearest_scaled(self, x):
+    def _nearest_scaled(self, x, within=np.inf):
+        """(index, scaled distance) of the nearest stored state; with `within`, (-1, inf) may
+        also stand for "none in the tree within `within`" (the bound prunes its search)."""
         best, best_distance = -1, np.inf
         if self._tree is not None:
-            distance, index = self._tree.query(x)
-            best, best_distance = int(index), float(distance)
+            distance, index = self._tree.query(x, distance_upper_bound=_widened(within))
+            if index < self._tree_size:
+                best, best_distance = int(index), float(distance)
         if self._tree_size < self._size:
             # |t − x|² = |t|² − 2 t·x + |x|², with |t|² kept as states are added.
             tail = self._scaled[self._tree_size:self._size]
@@ -123,36 +132,53 @@ class QFunction:
                 best, best_distance = self._tree_size + k, distance
         return best, best_distance
 
-    def _k_nearest_scaled(self, x, k):
-        """(indices, scaled distances) of the k nearest stored states, nearest first."""
-        candidates = np.zeros(0, dtype=int)
+    def _k_nearest_scaled(self, x, k, within=np.inf):
+        """(indices, scaled distances) of the k nearest stored states no farther than
+        `within`, nearest first."""
         if self._tree is not None:
-            _, found = self._tree.query(x, k=min(k, self._tree_size))
+            # The bound prunes the tree's search: of states mostly far apart, few lie within
+            # reach. The exact test is `within`, below.
+            _, found = self._tree.query(x, k=min(k, self._tree_size),
+                                        distance_upper_bound=_widened(within))
             candidates = np.atleast_1d(found)
+            candidates = candidates[candidates < self._tree_size]  # the size marks "none"
+        else:
+            candidates = np.zeros(0, dtype=np.intp)
         if self._tree_size < self._size:
             candidates = np.concatenate([candidates, np.arange(self._tree_size, self._size)])
+        if not len(candidates):
+            return candidates, np.zeros(0)
         # Every candidate's distance computed one way, in index order, wherever it was found:
         # a run resumed from its file (whose tree holds every state) then reads, bit for bit,
-        # what the unbroken run read from its tree and its newer states.
-        candidates = np.sort(candidates)
-        distances = np.linalg.norm(self._scaled[candidates] - x, axis=1)
+        # what the unbroken run read from its tree and its newer states. (This is
+        # np.linalg.norm's own sum, without its overhead.)
+        candidates.sort()
+        difference = self._scaled[candidates] - x
+        distances = np.sqrt(np.add.reduce(difference * difference, axis=1))
         order = np.argsort(distances, kind="stable")[:k]
-        return candidates[order], distances[order]
+        indices, distances = candidates[order], distances[order]
+        if within < np.inf:
+            near = distances <= within
+            if not near.all():
+                indices, distances = indices[near], distances[near]
+        return indices, distances
 
     def _kernel_values(self, state):
         """Per action, the visit- and distance-weighted average of the learned values of the
         k nearest stored states within reach (the initial value where none tried it), and
         the distance-weighted count of those tries."""
-        indices, distances = self._k_nearest_scaled(self.scale(state), self.neighbours)
-        near = distances <= self.reach
-        if not near.all():
-            indices, distances = indices[near], distances[near]
+        indices, distances = self._k_nearest_scaled(self.scale(state), self.neighbours,
+                                                    self.reach)
+        if not len(indices):  # no stored state within reach: what an empty average gives
+            return np.full(len(self.action_names), self.initial_value), \
+                np.zeros(len(self.action_names))
         kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)[:, None]
         weights = kernel * self._visits[indices]
         total = weights.sum(axis=0)
         learned = self._values[indices] - self._bonus[indices]
-        average = (weights * learned).sum(axis=0) / np.where(total > 0, total, 1.0)
-        return np.where(total > 0, average, self.initial_value), total
+        tried = total > 0
+        average = (weights * learned).sum(axis=0) / np.where(tried, total, 1.0)
+        return np.where(tried, average, self.initial_value), total
 
     def tries(self, index, state):
         """How often each action has been tried at `state` (at its stored state `index`; with
@@ -253,7 +279,8 @@ class QFunction:
         the strategy rules judged at s."""
         if self.neighbours > 1 and self._size:  # the kernel searches its own k nearest
             return self._kernel_values(state)[0] + self.rule_bonus(state)
-        index, distance = self.nearest(state)
+        # Beyond reach the nearest state's values are not read: the search may stop there.
+        index, distance = self._nearest_scaled(self.scale(state), self.reach)
         return self.q_near(index, distance, state)
 
     def greedy(self, state) -> int:

@@ -10,8 +10,11 @@ surface). Outputs:
 - `segments_in_contact`: how many of the 15 phalanges touch the object;
 - `contact_flags`: 1 for each hand body touching the object, in hand.HAND_BODIES order (palm
   first, then thumb_1 ... little_3).
-The three outputs share one cached computation, and nothing evaluates them at plant steps:
-the reward and the learner read them at the decision rate.
+Nothing evaluates them at plant steps: the reward and the learner read them at the decision
+rate. The contacts are read once per context (one cached computation), and epsilon, the
+costly part, is a second cache entry on top of it: the reward's store of the contact count at
+a decision reads the state after that decision's plant step (the plant's unrestricted update
+comes first), where nothing asks for epsilon, so it does not pay for a hull.
 """
 
 from dataclasses import dataclass, field
@@ -55,29 +58,42 @@ class GraspQualitySystem(LeafSystem):
                                                           size=FREE_BODY_STATE_SIZE)
         self._query_port = self.DeclareAbstractInputPort("geometry_query",
                                                          AbstractValue.Make(QueryObject()))
+        self._contacts = self.DeclareCacheEntry(
+            "hand-object contacts", ValueProducer(
+                allocate=lambda: AbstractValue.Make(QualityReading()),
+                calc=self._calc_contacts),
+            {self.all_input_ports_ticket()})
         self._reading = self.DeclareCacheEntry(
             "grasp quality", ValueProducer(allocate=lambda: AbstractValue.Make(QualityReading()),
                                            calc=self._calc_reading),
-            {self.all_input_ports_ticket()})
+            {self._contacts.ticket(), self.all_input_ports_ticket()})
         self.DeclareVectorOutputPort("epsilon", 1, self._calc_epsilon,
                                      {self._reading.ticket()})
         self.DeclareVectorOutputPort("segments_in_contact", 1, self._calc_count,
-                                     {self._reading.ticket()})
+                                     {self._contacts.ticket()})
         self.DeclareVectorOutputPort("contact_flags", len(hand.HAND_BODIES), self._calc_flags,
-                                     {self._reading.ticket()})
+                                     {self._contacts.ticket()})
 
     def reading(self, context) -> QualityReading:
         return self._reading.Eval(context)
 
-    def _calc_reading(self, context, abstract_value):
+    def _calc_contacts(self, context, abstract_value):
+        """The hand's contacts on the object, without epsilon (0 here)."""
         results = self._contact_port.Eval(context)
         inspector = self._query_port.Eval(context).inspector()
         on_object = [c for c in contacts.hand_contacts(self._plant, results, self._hand_bodies,
                                                        inspector)
                      if c.other == self._object_name]
-        _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
+        abstract_value.set_value(QualityReading(
+            segments=tuple(sorted({c.segment for c in on_object})), contacts=on_object))
+
+    def _calc_reading(self, context, abstract_value):
+        touching = self._contacts.Eval(context)
+        on_object = touching.contacts
         epsilon = 0.0
         if on_object:
+            inspector = self._query_port.Eval(context).inspector()
+            _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
             epsilon = ferrari_canny(
                 np.array([c.p_WC for c in on_object]), np.array([c.nhat_W for c in on_object]),
                 p_WOcm, np.array([contacts.combined_friction(inspector, c.hand_geometry,
@@ -85,17 +101,16 @@ class GraspQualitySystem(LeafSystem):
                                   for c in on_object]),
                 edges=self._edges, length=self._length,
                 patch_radii=np.array([c.patch_radius_m for c in on_object]))
-        abstract_value.set_value(QualityReading(
-            epsilon=epsilon, segments=tuple(sorted({c.segment for c in on_object})),
-            contacts=on_object))
+        abstract_value.set_value(QualityReading(epsilon=epsilon, segments=touching.segments,
+                                                contacts=on_object))
 
     def _calc_epsilon(self, context, output):
         output.SetAtIndex(0, self.reading(context).epsilon)
 
     def _calc_count(self, context, output):
-        segments = self.reading(context).segments
+        segments = self._contacts.Eval(context).segments
         output.SetAtIndex(0, float(sum(s != "palm" for s in segments)))
 
     def _calc_flags(self, context, output):
-        segments = set(self.reading(context).segments)
+        segments = set(self._contacts.Eval(context).segments)
         output.SetFromVector([1.0 if name in segments else 0.0 for name in hand.HAND_BODIES])

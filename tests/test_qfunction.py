@@ -35,6 +35,56 @@ def test_nearest_is_exact_while_the_set_grows():
         assert distance == pytest.approx(brute.min())
 
 
+def brute_force_kernel(q, state):
+    """The kernel read worked out over every stored state, with no search structure."""
+    distances = np.linalg.norm(q.states / SCALES - state / SCALES, axis=1)
+    order = np.argsort(distances, kind="stable")[:q.neighbours]
+    order = order[distances[order] <= q.reach]
+    weights = np.exp(-0.5 * (distances[order] / q.kernel_width) ** 2)[:, None] * \
+        q.visits[order]
+    total = weights.sum(axis=0)
+    average = (weights * q.values[order]).sum(axis=0) / np.where(total > 0, total, 1.0)
+    return np.where(total > 0, average, q.initial_value), total
+
+
+def test_reads_within_reach_equal_a_search_of_every_state():
+    """The searches stop at the reach (it prunes the tree): the values read must be those of
+    the k nearest states within reach, found among all of them, in the tree or not yet."""
+    rng = np.random.default_rng(1)
+    for neighbours, reach in ((1, 2.0), (16, 2.0), (16, 0.7), (16, np.inf)):
+        q = make_q(h=1e-9, rebuild_every=50, neighbours=neighbours, kernel_width=1.5,
+                   reach=reach)
+        states = trajectory_states(rng, 600)
+        for i, s in enumerate(states[:570]):  # 20 states not yet in the tree
+            q.add(s, rng.normal(size=len(ACTION_NAMES)))
+            q._visits[i] = rng.integers(0, 3, size=len(ACTION_NAMES))
+        assert q._tree_size == 550
+        queries = np.vstack([states[570:], states[:30] + rng.normal(size=(30, 29)) * SCALES])
+        for query in queries:
+            if neighbours > 1:
+                learned, tries = brute_force_kernel(q, query)
+                index, _ = q.nearest(query)
+                assert np.allclose(q.learned_and_tries(index, query)[0], learned)
+                assert np.allclose(q.learned_and_tries(index, query)[1], tries)
+                assert np.allclose(q.q(query), learned)
+            else:
+                distances = np.linalg.norm(q.states / SCALES - query / SCALES, axis=1)
+                nearest = int(np.argmin(distances))
+                expected = q.values[nearest] if distances[nearest] <= reach else \
+                    np.zeros(len(ACTION_NAMES))
+                assert np.allclose(q.q(query), expected)
+    # A state exactly at the reach is read; one just beyond it is not.
+    q = make_q(h=0.5, neighbours=4, reach=2.0)
+    at_reach, beyond = np.zeros(29), np.zeros(29)
+    at_reach[0], beyond[1] = 0.02, 0.0201  # 2 and 2.01 scale units from the origin
+    i, j = q.add(at_reach), q.add(beyond)
+    q._rebuild()  # both in the tree
+    q.update(i, 0, 10.0, 1.0)
+    q.update(j, 0, 4.0, 1.0)
+    assert q.q(np.zeros(29))[0] == pytest.approx(10.0)
+    assert q.tries(i, np.zeros(29))[0] == pytest.approx(np.exp(-2.0))
+
+
 def test_novel_states_are_added_and_near_ones_are_aliased():
     q = make_q(h=1.0)
     s0 = np.zeros(29)
