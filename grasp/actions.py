@@ -10,6 +10,11 @@ command to the plant's implicit PD (the P and D terms, every plant step, in C++)
 I term itself: it integrates the palm's position error and feeds it forward as actuation, so
 the palm holds up the object's weight without sagging. No Python runs at plant steps: the
 commander's outputs are its discrete state.
+
+The actions are controllers the commander holds, not systems of their own: every system that
+reads the plant's state is notified at every plant step that its inputs changed, and fifteen
+action systems made the plant step about a tenth slower for nothing (only the selected action
+is asked, once per control period).
 """
 
 import math
@@ -59,34 +64,25 @@ def _step_toward(current, goal, max_step):
     return current + np.clip(goal - current, -max_step, max_step)
 
 
-class BasisAction(LeafSystem):
-    """One basis action as a controller system.
+class BasisAction:
+    """One basis action: its control law, bounded by the joint limits and the palm's lead.
 
-    Inputs: `command` (the current desired positions and velocities, 2 x 24), `hand_state`
-    (measured q, v of the hand), `object_state` (the object's q, v as the plant gives them).
-    Output: `next_command`, the command one control period later under this action. Evaluated
-    only by the commander's periodic update, and only while this action is selected.
+    `next_command(command, hand_state, object_state)` gives the command one control period
+    later under this action, from the current command (desired positions and velocities,
+    2 x 24), the measured hand q, v, and a function returning the object's q, v (read only by
+    the laws that need it).
     """
 
     def __init__(self, name, law, period_s, q_lower, q_upper, max_palm_lead_m):
-        super().__init__()
-        self.set_name(f"action_{name}")
-        self.action_name = name
+        self.name = name
         self._law = law
         self._dt = period_s
         self._q_lower, self._q_upper = q_lower, q_upper
         self._max_lead = max_palm_lead_m
-        self._command_port = self.DeclareVectorInputPort(name="command", size=2 * N_ACTUATORS)
-        self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N_ACTUATORS)
-        self._object_port = self.DeclareVectorInputPort(name="object_state",
-                                                          size=FREE_BODY_STATE_SIZE)
-        self.DeclareVectorOutputPort("next_command", 2 * N_ACTUATORS, self._calc)
 
-    def _calc(self, context, output):
-        command = self._command_port.Eval(context)
+    def next_command(self, command, hand_state, object_state):
         q_d = command[:N_ACTUATORS].copy()
-        hand_state = self._hand_port.Eval(context)
-        q_next = self._law(q_d, hand_state, lambda: self._object_port.Eval(context), self._dt)
+        q_next = self._law(q_d, hand_state, object_state, self._dt)
         q_next = np.clip(q_next, self._q_lower, self._q_upper)
         # The palm's target may lead the palm by a bounded distance, so that pushing against
         # the table or an object cannot build up an unbounded force.
@@ -94,7 +90,7 @@ class BasisAction(LeafSystem):
         q_next[PALM] = np.clip(q_next[PALM], q_meas[PALM] - self._max_lead,
                                q_meas[PALM] + self._max_lead)
         v_next = (q_next - q_d) / self._dt
-        output.SetFromVector(np.concatenate([q_next, v_next]))
+        return np.concatenate([q_next, v_next])
 
 
 def hold_law(q_d, hand_state, object_state, dt):
@@ -199,22 +195,26 @@ class HandCommander(LeafSystem):
     the plant solves P and D implicitly). Outputs are state, so the plant reads them at every
     step without calling Python.
 
-    Inputs: `action` (one integer, an index into ACTION_NAMES), `hand_state`, and one
-    `action_<name>` input per basis action. Outputs: `desired_state` (q_d, v_d for the plant's
+    `basis_actions`: one BasisAction per name of ACTION_NAMES, in that order. Inputs: `action`
+    (one integer, an index into ACTION_NAMES), `hand_state` (q, v), `object_state` (the
+    object's q, v as the plant gives them). Outputs: `desired_state` (q_d, v_d for the plant's
     PD), `feedforward` (actuation, N or N·m), `active_action`.
     """
 
-    def __init__(self, period_s, q_start, palm_ki_gain, effort_limits, offset_s=0.0):
+    def __init__(self, basis_actions, period_s, q_start, palm_ki_gain, effort_limits,
+                 offset_s=0.0):
         super().__init__()
         self.set_name("hand_commander")
+        if tuple(a.name for a in basis_actions) != ACTION_NAMES:
+            raise ValueError(f"basis actions must be {', '.join(ACTION_NAMES)}, in that order")
+        self._actions = tuple(basis_actions)
         self._dt = period_s
         self._ki = np.asarray(palm_ki_gain, dtype=float)  # N/(m·s) or N·m/(rad·s), palm joints
         self._effort = np.asarray(effort_limits, dtype=float)
         self._action_port = self.DeclareVectorInputPort(name="action", size=1)
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N_ACTUATORS)
-        self._proposal_ports = [
-            self.DeclareVectorInputPort(name=f"action_{name}", size=2 * N_ACTUATORS)
-            for name in ACTION_NAMES]
+        self._object_port = self.DeclareVectorInputPort(name="object_state",
+                                                          size=FREE_BODY_STATE_SIZE)
         start = np.concatenate([np.asarray(q_start, dtype=float), np.zeros(N_ACTUATORS)])
         self._command_index = self.DeclareDiscreteState(BasicVector(start))
         self._feedforward_index = self.DeclareDiscreteState(N_ACTUATORS)
@@ -244,9 +244,12 @@ class HandCommander(LeafSystem):
 
     def _update(self, context, discrete_state):
         index = self.selected_action(context)
-        command = self._proposal_ports[index].Eval(context)
+        hand_state = self._hand_port.Eval(context)
+        command = self._actions[index].next_command(
+            context.get_discrete_state(self._command_index).get_value(), hand_state,
+            lambda: self._object_port.Eval(context))
         discrete_state.set_value(self._command_index, command)
-        q_palm = self._hand_port.Eval(context)[:4]
+        q_palm = hand_state[:4]
         integral = context.get_discrete_state(self._integral_index).get_value().copy()
         integral += (command[:4] - q_palm) * self._dt
         # Anti-windup: the I term never asks for more than the actuator can give.

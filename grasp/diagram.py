@@ -249,24 +249,19 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
     laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com())
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
-    # The commander ticks one plant step after each decision instant, so that an action chosen
-    # at a decision (a discrete update at that instant) drives the hand from then on.
-    commander = builder.AddSystem(actions.HandCommander(c.control_period_s, scene.q_start,
-                                                        palm_ki, effort,
-                                                        offset_s=config.plant.time_step))
-    hand_state = plant.get_state_output_port(scene.hand_instance)
-    object_state = plant.get_state_output_port(object_body.model_instance())
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
     max_lead_m = min(0.02, effort[0] / c.palm.kp)
-    for name in actions.ACTION_NAMES:
-        system = builder.AddSystem(actions.BasisAction(name, laws[name], c.control_period_s,
-                                                       q_lower, q_upper, max_lead_m))
-        builder.Connect(commander.GetOutputPort("desired_state"), system.GetInputPort("command"))
-        builder.Connect(hand_state, system.GetInputPort("hand_state"))
-        builder.Connect(object_state, system.GetInputPort("object_state"))
-        builder.Connect(system.GetOutputPort("next_command"),
-                        commander.GetInputPort(f"action_{name}"))
-    builder.Connect(hand_state, commander.GetInputPort("hand_state"))
+    basis_actions = [actions.BasisAction(name, laws[name], c.control_period_s, q_lower, q_upper,
+                                         max_lead_m) for name in actions.ACTION_NAMES]
+    # The commander ticks one plant step after each decision instant, so that an action chosen
+    # at a decision (a discrete update at that instant) drives the hand from then on.
+    commander = builder.AddSystem(actions.HandCommander(basis_actions, c.control_period_s,
+                                                        scene.q_start, palm_ki, effort,
+                                                        offset_s=config.plant.time_step))
+    builder.Connect(plant.get_state_output_port(scene.hand_instance),
+                    commander.GetInputPort("hand_state"))
+    builder.Connect(plant.get_state_output_port(object_body.model_instance()),
+                    commander.GetInputPort("object_state"))
     builder.Connect(commander.GetOutputPort("desired_state"),
                     plant.get_desired_state_input_port(scene.hand_instance))
     builder.Connect(commander.GetOutputPort("feedforward"),
