@@ -166,11 +166,19 @@ def _full_dimensional_start(points, scale):
         chosen.append(farthest)
 
 
-def _inner_hull(points):
-    """The convex hull of Q, first without pre-merging (Q0), else with Qhull's defaults."""
-    try:
-        return ConvexHull(points, qhull_options="Q0")
-    except QhullError:
+class _InnerHull:
+    """Builds Q's hulls without pre-merging (Q0) until that meets a precision error, then with
+    Qhull's defaults for the rest of the evaluation (a set that defeats Q0 once tends to again)."""
+
+    def __init__(self):
+        self._options = "Q0"
+
+    def __call__(self, points):
+        if self._options is not None:
+            try:
+                return ConvexHull(points, qhull_options=self._options)
+            except QhullError:
+                self._options = None
         return ConvexHull(points)
 
 
@@ -188,8 +196,9 @@ def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
     # Each round builds Q afresh. Qhull's incremental mode (ConvexHull(incremental=True) with
     # add_points) can meet an internal error (qh_matchdupridge) outside scipy's error guard,
     # and Qhull then exits the whole process (status 7; a test holds such a wrench set).
+    inner_hull = _InnerHull()
     try:
-        hull = _inner_hull(points[in_hull])
+        hull = inner_hull(points[in_hull])
         while True:
             equations = hull.equations
             offsets = -equations[:, 6]
@@ -206,7 +215,7 @@ def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
                 # The nearest facet's plane supports the whole hull: epsilon is its offset.
                 return float(max(offsets[nearest[0]], 0.0))
             in_hull[new] = True
-            hull = _inner_hull(points[in_hull])
+            hull = inner_hull(points[in_hull])
     except QhullError:
         return _full_hull_epsilon(points)
 
