@@ -16,12 +16,6 @@ support function h(u) = max_i w_i·u equals b), that plane also supports the who
 since the ball of radius b fits in Q ⊂ P, epsilon is exactly b. Otherwise the support points of
 the nearest facets are added to Q and the step repeats. Q ends up with a small fraction of P's
 vertices and facets. `hull_epsilon` is the plain full-hull evaluation it is tested against.
-
-Two details make it quicker on real grasps. Q starts full-dimensional: a grasp of a few
-contacts on two faces can give start support points that lie in a flat, on which Qhull fails
-(it used to fall back to the full hull then). And Q's hulls are built first without Qhull's
-pre-merging of nearly coplanar facets (option Q0, a fifth faster here), with the default
-options again where that meets a precision error; the exactness tests hold for both.
 """
 
 import numpy as np
@@ -147,58 +141,21 @@ def _full_hull_epsilon(points) -> float:
 _START_DIRECTIONS = np.vstack([np.eye(6), -np.ones((1, 6)) / np.sqrt(6)])
 
 
-def _full_dimensional_start(points, scale):
-    """Indices of the start directions' support points, completed with points off their affine
-    span until they span all six dimensions; None when the points themselves are flat."""
-    chosen = list(dict.fromkeys(np.argmax(points @ _START_DIRECTIONS.T, axis=0).tolist()))
-    base = points[chosen[0]]
-    while True:
-        span = points[chosen[1:]] - base
-        _, singular, vt = np.linalg.svd(span, full_matrices=True)
-        rank = int(np.sum(singular > 1e-9 * scale))
-        if rank >= 6:
-            return chosen
-        # The point farthest out of the span joins the start set.
-        off_span = np.abs((points - base) @ vt[rank:].T).max(axis=1)
-        farthest = int(np.argmax(off_span))
-        if off_span[farthest] <= 1e-9 * scale:
-            return None
-        chosen.append(farthest)
-
-
-class _InnerHull:
-    """Builds Q's hulls without pre-merging (Q0) until that meets a precision error, then with
-    Qhull's defaults for the rest of the evaluation (a set that defeats Q0 once tends to again)."""
-
-    def __init__(self):
-        self._options = "Q0"
-
-    def __call__(self, points):
-        if self._options is not None:
-            try:
-                return ConvexHull(points, qhull_options=self._options)
-            except QhullError:
-                self._options = None
-        return ConvexHull(points)
-
-
 def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
     """Epsilon by growing an inner hull until its nearest facet supports the whole hull."""
     points = _usable(np.asarray(wrenches, dtype=float))
     if points is None:
         return 0.0
     scale = float(np.abs(points).max())
-    start = _full_dimensional_start(points, scale)
-    if start is None:
-        return 0.0  # flat: the hull has no interior (_usable's rank test, at its tolerance)
     in_hull = np.zeros(len(points), dtype=bool)
-    in_hull[start] = True
+    in_hull[np.argmax(points @ _START_DIRECTIONS.T, axis=0)] = True
+    if in_hull.sum() < MIN_WRENCHES:
+        in_hull[np.argmax(points @ -_START_DIRECTIONS.T, axis=0)] = True
     # Each round builds Q afresh. Qhull's incremental mode (ConvexHull(incremental=True) with
     # add_points) can meet an internal error (qh_matchdupridge) outside scipy's error guard,
     # and Qhull then exits the whole process (status 7; a test holds such a wrench set).
-    inner_hull = _InnerHull()
     try:
-        hull = inner_hull(points[in_hull])
+        hull = ConvexHull(points[in_hull])
         while True:
             equations = hull.equations
             offsets = -equations[:, 6]
@@ -215,7 +172,7 @@ def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
                 # The nearest facet's plane supports the whole hull: epsilon is its offset.
                 return float(max(offsets[nearest[0]], 0.0))
             in_hull[new] = True
-            hull = inner_hull(points[in_hull])
+            hull = ConvexHull(points[in_hull])
     except QhullError:
         return _full_hull_epsilon(points)
 

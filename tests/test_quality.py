@@ -160,25 +160,3 @@ def test_a_wrench_set_that_made_incremental_qhull_exit_the_process():
     assert done.returncode == 0, done.stderr
     support, full = map(float, done.stdout.split())
     assert support == full == 0.0
-
-
-def test_a_pinch_whose_start_points_are_flat_is_solved_without_the_full_hull(monkeypatch):
-    """Three contacts on each of two opposite faces of a box: the start directions' support
-    points lie in a flat (Qhull cannot start from them), yet the grasp holds. The inner hull
-    starts from a full-dimensional set, so the answer comes from it, not from the full hull."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    from grasp import quality
-    from grasp.quality import _START_DIRECTIONS, _usable
-    points = np.array([[0.0, 0.03, -0.01], [-0.006, 0.03, 0.008], [0.008, 0.03, -0.001],
-                       [0.008, -0.03, -0.001], [-0.001, -0.03, -0.009], [-0.001, -0.03, 0.009]])
-    normals = np.array([[0.0, -1.0, 0.0]] * 3 + [[0.0, 1.0, 0.0]] * 3)
-    wrenches, _ = primitive_wrenches(points, normals, np.zeros(3), 0.5)
-    usable = _usable(wrenches)
-    start = np.unique(np.argmax(usable @ _START_DIRECTIONS.T, axis=0))
-    with pytest.raises(QhullError):
-        ConvexHull(usable[start])  # what the inner hull used to start from
-    expected = hull_epsilon(wrenches)
-    assert expected > 0.1
-    monkeypatch.setattr(quality, "_full_hull_epsilon", lambda points: pytest.fail("fell back"))
-    assert ferrari_canny(points, normals, np.zeros(3), 0.5) == pytest.approx(expected, abs=1e-9)
