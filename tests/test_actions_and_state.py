@@ -100,6 +100,28 @@ def test_action_input_must_name_a_basis_action(config):
         actions.action_index("wiggle")
 
 
+def test_a_basis_action_steps_the_command_and_bounds_the_palms_lead(config):
+    """`lift` at 0.12 m/s for one 20 ms period raises the palm target 2.4 mm; a target that
+    would run more than the lead limit ahead of the measured palm is held back to it."""
+    laws = actions.make_action_laws(config.controller, np.zeros((8, 3)), np.zeros(3))
+    lower, upper = np.full(24, -10.0), np.full(24, 10.0)
+    lift = actions.BasisAction("lift", laws["lift"], 0.02, lower, upper, max_palm_lead_m=0.01)
+    command = np.zeros(48)
+    command[2] = 0.1  # palm z target
+    hand_state = np.zeros(48)
+    hand_state[2] = 0.1  # the palm is where its target is
+    step = config.controller.palm_speed_m_per_s * 0.02
+    next_command = lift.next_command(command, hand_state, object_state=None)
+    assert next_command[2] == pytest.approx(0.1 + step)
+    assert next_command[26] == pytest.approx(step / 0.02)  # v_d of palm z
+    assert np.array_equal(np.delete(next_command, [2, 26]), np.zeros(46))
+    hand_state[2] = 0.095  # the palm lags 5 mm: the target may lead it by 10 mm at most
+    command[2] = 0.104
+    assert lift.next_command(command, hand_state, None)[2] == pytest.approx(0.105)
+    with pytest.raises(ValueError, match="basis actions must be hold, open"):
+        actions.HandCommander([lift], 0.02, np.zeros(24), np.zeros(4), np.ones(24))
+
+
 def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
     grasp = make_grasp_diagram(config)  # the box
     p_BoBcm = grasp.object_body.default_com()
