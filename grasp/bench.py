@@ -5,8 +5,9 @@ For each object it times the scripted grasp (approach, close, lift, hold) on the
 (basis actions, state, grasp quality and reward included), several times, and reports the
 median with min and max. The baseline, measured in the same run, is the same plant replaying
 the same commands from C++ sources (no Python system at all), so `overhead_ratio` is what the
-diagram's own systems cost. The grasp quality is timed on random force-closure grasps against
-a plain full-hull evaluation of the same wrenches, in the same run.
+diagram's own systems cost: the median over runs of each full run's time over its replay's.
+The grasp quality is timed on random force-closure grasps against a plain full-hull
+evaluation of the same wrenches, in the same run.
 """
 
 import copy
@@ -120,11 +121,15 @@ def bench_object(config, name, runs, steps):
     plant_steps = sim_time / config.plant.time_step
     steps_per_s = [plant_steps / w for w in full_walls]
     replay_steps_per_s = [plant_steps / w for w in replay_walls]
+    # Each full run against the replay run right after it: a shared machine's speed drifts
+    # from run to run, and a pair sees nearly the same machine.
+    paired = [full / replay for full, replay in zip(full_walls, replay_walls)]
     result = {
         "sim_steps_per_s": _summary(steps_per_s),
         "real_time_factor": _summary([sim_time / w for w in full_walls]),
         "plant_only_steps_per_s": _summary(replay_steps_per_s),
-        "overhead_ratio": statistics.median(replay_steps_per_s) / statistics.median(steps_per_s),
+        "overhead_ratio": statistics.median(paired),
+        "overhead_ratio_runs": paired,
         "paper_ratio": statistics.median(steps_per_s) / PAPER_FRAMES_PER_S,
         "sim_time_s": sim_time,
         "plant_steps": int(round(plant_steps)),

@@ -261,7 +261,12 @@ def test_bench_json_says_where_it_wrote_and_does_not_print_the_json(tmp_path, mo
     assert out.splitlines()[-1] == f"wrote {path}"
     assert "{" not in out
     report = json.loads(path.read_text())
-    assert report["objects"]["box"]["sim_steps_per_s"]["median"] > 0
+    box = report["objects"]["box"]
+    assert box["sim_steps_per_s"]["median"] > 0
+    # One run: the overhead is that run's full time over its replay's.
+    assert box["overhead_ratio_runs"] == [box["overhead_ratio"]]
+    assert box["overhead_ratio"] == pytest.approx(box["plant_only_steps_per_s"]["median"]
+                                                  / box["sim_steps_per_s"]["median"])
     # Each contact model timed in the same run, against point contact.
     models = report["contact_models"]
     assert models["point"]["slowdown"] == 1.0
