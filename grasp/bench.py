@@ -480,11 +480,14 @@ def time_held_grasp_quality(config, name, repeats=50) -> float:
     simulator = Simulator(grasp.diagram)
     run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP), simulator=simulator)
     quality_context = grasp.quality.GetMyContextFromRoot(simulator.get_context())
-    value = AbstractValue.Make(QualityReading())
+    contacts, reading = AbstractValue.Make(QualityReading()), AbstractValue.Make(QualityReading())
     times = []
     for _ in range(repeats):
+        # Both of the system's computations: the contact reading (which the hull's own computes
+        # from its cache entry, here already filled) and the hull.
         start = time.perf_counter()
-        grasp.quality._calc_reading(quality_context, value)
+        grasp.quality._calc_contacts(quality_context, contacts)
+        grasp.quality._calc_reading(quality_context, reading)
         times.append(time.perf_counter() - start)
     return 1000 * float(np.median(times))
 
