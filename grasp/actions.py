@@ -3,12 +3,12 @@
 Why the controllers are split this way. Drake's explicit `PidController` was unstable on the
 distal phalanges (inertia about 2e-6 kg·m²) at 1–2 ms steps, while the plant's own joint PD,
 solved implicitly inside SAP, is stable at any gain. So every basis action is a controller
-system that acts at the control rate (20 ms by default): from the measured hand and object
-state and the current command it computes the next command, a desired joint position and
-velocity for each of the hand's 24 actuators. The `HandCommander` feeds the selected action's
-command to the plant's implicit PD (the P and D terms, every plant step, in C++), and adds the
-I term itself: it integrates the palm's position error and feeds it forward as actuation, so
-the palm holds up the object's weight without sagging. No Python runs at plant steps: the
+that acts at the control rate (20 ms by default): from the measured hand and object state and
+the current command it computes the next command, a desired joint position and velocity for
+each of the hand's 24 actuators. The `HandCommander` system runs the selected action and
+feeds its command to the plant's implicit PD (the P and D terms, every plant step, in C++), and
+adds the I term itself: it integrates the palm's position error and feeds it forward as
+actuation, so the palm holds up the object's weight without sagging. No Python runs at plant steps: the
 commander's outputs are its discrete state.
 
 The actions are controllers the commander holds, not systems of their own: every system that
