@@ -51,7 +51,7 @@ def test_reads_within_reach_equal_a_search_of_every_state():
     """The searches stop at the reach (it prunes the tree): the values read must be those of
     the k nearest states within reach, found among all of them, in the tree or not yet."""
     rng = np.random.default_rng(1)
-    for neighbours, reach in ((1, 2.0), (16, 2.0), (16, 0.7), (16, np.inf)):
+    for neighbours, reach in ((1, 2.0), (16, 2.0), (16, 5.0), (16, np.inf)):
         q = make_q(h=1e-9, rebuild_every=50, neighbours=neighbours, kernel_width=1.5,
                    reach=reach)
         states = trajectory_states(rng, 600)
@@ -59,7 +59,17 @@ def test_reads_within_reach_equal_a_search_of_every_state():
             q.add(s, rng.normal(size=len(ACTION_NAMES)))
             q._visits[i] = rng.integers(0, 3, size=len(ACTION_NAMES))
         assert q._tree_size == 550
-        queries = np.vstack([states[570:], states[:30] + rng.normal(size=(30, 29)) * SCALES])
+        # Near stored states (a quarter near those not yet in the tree), 0.5 to 3 units off.
+        picks = rng.integers(0, 570, size=60)
+        picks[:15] = rng.integers(550, 570, size=15)
+        queries = states[picks] + rng.normal(size=(60, 29)) * SCALES * \
+            rng.choice([0.1, 0.3, 0.6], size=(60, 1))
+        within = [np.sum(np.sort(np.linalg.norm(q.states / SCALES - x / SCALES, axis=1))
+                         [:neighbours] <= reach) for x in queries]
+        if reach == 2.0:
+            assert min(within) == 0 and max(within) >= 1  # reads with none, and with one
+        elif reach == 5.0:
+            assert max(within) > 1  # reads that average several states
         for query in queries:
             if neighbours > 1:
                 learned, tries = brute_force_kernel(q, query)
