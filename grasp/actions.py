@@ -210,7 +210,10 @@ class HandCommander(LeafSystem):
         self._actions = tuple(basis_actions)
         self._dt = period_s
         self._ki = np.asarray(palm_ki_gain, dtype=float)  # N/(m·s) or N·m/(rad·s), palm joints
-        self._effort = np.asarray(effort_limits, dtype=float)
+        effort = np.asarray(effort_limits, dtype=float)
+        # Anti-windup: the I term never asks for more than the actuator can give.
+        self._integral_limit = np.divide(effort[:4], self._ki, out=np.full(4, np.inf),
+                                         where=self._ki > 0)
         self._action_port = self.DeclareVectorInputPort(name="action", size=1)
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N_ACTUATORS)
         self._object_port = self.DeclareVectorInputPort(name="object_state",
@@ -252,9 +255,7 @@ class HandCommander(LeafSystem):
         q_palm = hand_state[:4]
         integral = context.get_discrete_state(self._integral_index).get_value().copy()
         integral += (command[:4] - q_palm) * self._dt
-        # Anti-windup: the I term never asks for more than the actuator can give.
-        limit = np.divide(self._effort[:4], self._ki, out=np.full(4, np.inf), where=self._ki > 0)
-        integral = np.clip(integral, -limit, limit)
+        integral = np.clip(integral, -self._integral_limit, self._integral_limit)
         discrete_state.set_value(self._integral_index, integral)
         feedforward = np.zeros(N_ACTUATORS)
         feedforward[:4] = self._ki * integral
