@@ -66,7 +66,7 @@ class ControllerConfig:
     palm: GainsConfig = field(default_factory=lambda: GainsConfig(
         kp=3000.0, damping_ratio=1.0, ki_per_s=4.0))
     wrist: GainsConfig = field(default_factory=lambda: GainsConfig(kp=20.0, damping_ratio=1.0))
-    finger: GainsConfig = field(default_factory=lambda: GainsConfig(kp=1.0, damping_ratio=1.0))
+    finger: GainsConfig = field(default_factory=lambda: GainsConfig(kp=3.0, damping_ratio=1.0))
     palm_speed_m_per_s: float = 0.12
     wrist_speed_rad_per_s: float = 1.5
     finger_speed_rad_per_s: float = 3.0

@@ -82,17 +82,18 @@ def test_one_configuration_gives_one_result():
     np.testing.assert_array_equal(a.samples[-1].p_PO_m, b.samples[-1].p_PO_m)
 
 
-def test_the_firm_grip_changes_only_the_finger_gains_and_squeezes_harder():
+def test_the_soft_grip_changes_only_the_finger_gains_and_squeezes_less():
     from grasp.config import CONFIG_DIR
 
-    path = CONFIG_DIR / "firm_grip.yaml"
-    firm, shipped = load_config(path), load_config()
-    assert firm.controller.finger.kp == 3 * shipped.controller.finger.kp
-    firm.controller.finger = shipped.controller.finger
-    assert repr(firm.plant) == repr(shipped.plant)  # a bound struct, compared by its fields
-    firm.plant = shipped.plant
-    assert firm == shipped
-    # The scripted box grasp, held: the thumb presses more than half as hard again.
+    path = CONFIG_DIR / "soft_grip.yaml"
+    soft, shipped = load_config(path), load_config()
+    assert 3 * soft.controller.finger.kp == shipped.controller.finger.kp
+    soft.controller.finger = shipped.controller.finger
+    assert repr(soft.plant) == repr(shipped.plant)  # a bound struct, compared by its fields
+    soft.plant = shipped.plant
+    assert soft == shipped
+    # The scripted box grasp, held: the shipped (firm) thumb presses more than half as hard
+    # again as the soft one.
     pressing = [held_grasp_summary(scripted_grasp("box", config_path=p))["pressing_N"]["thumb"]
-                for p in (None, path)]
+                for p in (path, None)]
     assert pressing[1] > 1.5 * pressing[0]  # measured: 24.9 N against 10.2 N

@@ -8,7 +8,7 @@ controller:
   control_period_s: 0.02
   palm: {kp: 3000.0, damping_ratio: 1.0, ki_per_s: 4.0}
   wrist: {kp: 20.0, damping_ratio: 1.0, ki_per_s: 0.0}
-  finger: {kp: 1.0, damping_ratio: 1.0, ki_per_s: 0.0}
+  finger: {kp: 3.0, damping_ratio: 1.0, ki_per_s: 0.0}  # the firm grip (README, "How hard it grips")
   palm_speed_m_per_s: 0.12
   wrist_speed_rad_per_s: 1.5
   finger_speed_rad_per_s: 3.0
