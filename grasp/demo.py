@@ -51,10 +51,11 @@ ALONE_FILES = RunFiles.named("alone")
 TARGETS = {
     "learned": {"box/static": {"lift": 0.95, "shake": 0.90},
                 "mug/static": {"lift": 0.95, "shake": 0.90},
-                "banana/static": {"lift": 0.90, "shake": 0.80},
+                "banana/static": {"lift": 0.95, "shake": 0.80},
                 "box/moving": {"lift": 0.80}, "mug/moving": {"lift": 0.80},
                 "banana/moving": {"lift": 0.80}},
     "learned-alone": {"box/static": {"lift": 0.90}, "mug/static": {"lift": 0.80}},
+    "scripted": {"box/static": {"shake": 0.90}, "mug/static": {"shake": 0.90}},
 }
 # The comparisons that say what learning buys: (first, second), on the same draws.
 PAIRS = (("learned", "rules"), ("learned-alone", "scripted"), ("learned", "scripted"))

@@ -338,3 +338,18 @@ def test_quick_shrinks_every_step_the_test_set_too():
     assert config.learner.episodes == QUICK["episodes"]
     assert config.demo.trials == 1 and config.demo.conditions == ["static"]
     assert len(config.demo.test_set) == 3 and config.demo.test_set_trials == 1
+
+
+def test_the_notes_name_each_target_missed_and_only_those():
+    from grasp.demo import notes
+
+    def evaluation(policy, obj, lift, shake):
+        return {"policy": policy, "object": obj, "condition": "static",
+                "lift_success_rate": lift, "shake_success_rate": shake,
+                "lift_ci95": [lift - 0.1, lift], "shake_ci95": [shake - 0.1, shake]}
+    said = notes([evaluation("scripted", "mug", 1.0, 0.85),   # shake target 90%: missed
+                  evaluation("scripted", "box", 1.0, 0.90),   # met, at the target itself
+                  evaluation("learned", "box", 0.95, 0.90)], [])
+    missed = [line for line in said if line.startswith("Target missed")]
+    assert missed == ["Target missed: shake success of the scripted policy on the mug (static) "
+                      "is 85%, the target 90%."]
