@@ -8,9 +8,10 @@ from grasp.diagram import make_grasp_diagram
 from grasp.simulate import parse_action_sequence, run_sequence
 
 
-def run_on_diagram(sequence, **scene):
-    """(grasp, simulator) after `sequence` ("name:seconds,..."), with `scene` fields set."""
-    config = load_config()
+def run_on_diagram(sequence, config_path=None, **scene):
+    """(grasp, simulator) after `sequence` ("name:seconds,..."), on the shipped config (or
+    the one read over it from `config_path`) with `scene` fields set."""
+    config = load_config(config_path)
     for name, value in scene.items():
         setattr(config.scene, name, value)
     grasp = make_grasp_diagram(config)

@@ -18,16 +18,17 @@ from sequences import run_on_diagram
 HELD = "approach:1.5,close:0.8,lift:1.0,hold:0.3"
 
 
-def held_box(hand_contact, yaw=0.7):
-    grasp, simulator = run_on_diagram(HELD, hand_contact=hand_contact, object_yaw_rad=yaw)
+def held_box(hand_contact, yaw=0.7, config_path=None):
+    grasp, simulator = run_on_diagram(HELD, config_path, hand_contact=hand_contact,
+                                      object_yaw_rad=yaw)
     on_box = [c for c in GraspProbe(grasp).contacts(simulator.get_context()) if c.other == "box"]
     return grasp, simulator, on_box
 
 
-def turn_under_twist(hand_contact, torque_Nm=0.1, seconds=0.5):
+def turn_under_twist(hand_contact, torque_Nm=0.1, seconds=0.5, config_path=None):
     """The box held by the scripted grasp, twisted about the line from the thumb's contacts to
     the fingers' (the line the grasp's contacts nearly lie on): how far it turns (rad)."""
-    grasp, simulator, on_box = held_box(hand_contact)
+    grasp, simulator, on_box = held_box(hand_contact, config_path=config_path)
     thumb = np.mean([c.p_WC for c in on_box if c.segment.startswith("thumb")], axis=0)
     fingers = np.mean([c.p_WC for c in on_box if c.segment.split("_")[0] in
                        ("index", "middle", "ring", "little")], axis=0)
@@ -52,6 +53,16 @@ def test_pads_and_patches_turn_a_twisted_box_less_than_point_contact():
     # areas (measured: 2.0 deg against 4.6).
     assert turn_under_twist("pads") < 0.75 * point
     assert turn_under_twist("hydroelastic") < 0.75 * point
+
+
+def test_the_shipped_firm_grip_turns_a_twisted_box_less_than_the_soft_grip():
+    from grasp.config import CONFIG_DIR
+
+    # Twice the torque above, where the soft grip lets the box go further (measured: 4.6 deg
+    # against 9.6; at 0.1 N·m 3.1 against 4.6).
+    firm = turn_under_twist("point", torque_Nm=0.2)
+    soft = turn_under_twist("point", torque_Nm=0.2, config_path=CONFIG_DIR / "soft_grip.yaml")
+    assert firm < 0.75 * soft
 
 
 def test_quality_and_forces_read_every_hydroelastic_patch():
