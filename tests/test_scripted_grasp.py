@@ -101,4 +101,4 @@ def test_the_soft_grip_changes_only_the_finger_gains_and_squeezes_less():
     # again as the soft one.
     pressing = [held_grasp_summary(scripted_grasp("box", config_path=p))["pressing_N"]["thumb"]
                 for p in (path, None)]
-    assert pressing[1] > 1.5 * pressing[0]  # measured: 24.9 N against 10.2 N
+    assert pressing[1] > 1.5 * pressing[0]  # measured: 26.0 N against 10.2 N
