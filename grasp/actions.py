@@ -8,8 +8,8 @@ the current command it computes the next command, a desired joint position and v
 each of the hand's 24 actuators. The `HandCommander` system runs the selected action and
 feeds its command to the plant's implicit PD (the P and D terms, every plant step, in C++), and
 adds the I term itself: it integrates the palm's position error and feeds it forward as
-actuation, so the palm holds up the object's weight without sagging. No Python runs at plant steps: the
-commander's outputs are its discrete state.
+actuation, so the palm holds up the object's weight without sagging. No Python runs at plant
+steps: the commander's outputs are its discrete state.
 
 The actions are controllers the commander holds, not systems of their own: every system that
 reads the plant's state is notified at every plant step that its inputs changed, and fifteen
