@@ -1,4 +1,4 @@
-"""The `grasp` command: simulate, train, eval, bench, demo and report.
+"""The `grasp` command: simulate, train, eval, merge, bench, demo and report.
 
 Every command checks all it was given (flags, the config, the object, output paths) before it
 starts; an error in it (a file, a name, a value) ends with one line on stderr that names it,
@@ -293,6 +293,30 @@ def _demo(args):
     return 0
 
 
+def _merge(args):
+    from grasp.actions import ACTION_NAMES
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES
+
+    if len(args.policies) < 2:
+        raise UsageError("grasp merge needs at least two policy files to merge")
+    out = check_output_file(args.out, "--out")
+    if out.exists() and not args.force:
+        raise UsageError(f"--out {out} exists: pass --force to replace it")
+    if any(Path(p).resolve() == out.resolve() for p in args.policies):
+        raise UsageError(f"--out {out} is one of the policies merged: write elsewhere")
+    tables = [QFunction.load(p, expect_state_names=STATE_NAMES,
+                             expect_action_names=ACTION_NAMES) for p in args.policies]
+    try:
+        union = QFunction.union(tables, names=args.policies)
+    except ValueError as e:
+        raise PolicyFileError(f"cannot merge: {e}") from None
+    union.save(out)
+    sizes = " + ".join(str(len(t)) for t in tables)
+    print(f"wrote {out}: {len(union)} states ({sizes}) from {len(tables)} policies")
+    return 0
+
+
 def _report(args):
     from grasp.report import write_report
 
@@ -510,6 +534,21 @@ def make_parser():
                            "demo, ...; default: none)")
     _add_workers(demo, "learner.workers and evaluation.workers")
     demo.set_defaults(run=_demo)
+
+    merge = sub.add_parser(
+        "merge", help="one policy from runs trained apart",
+        description="Writes one policy file that holds every stored state of the policies "
+                    "given (runs trained apart: other seeds, other machines), each with its "
+                    "values and tries. With the shipped read (learner.neighbours > 1) a "
+                    "state's values then average the evidence of every run near it. The "
+                    "policies must read alike: the same state and action names, scales, "
+                    "novelty threshold, reach, neighbours, kernel width and strategy rules.")
+    merge.add_argument("policies", nargs="+", metavar="POLICY",
+                       help="two or more policy files (.npz from grasp train)")
+    merge.add_argument("--out", required=True, metavar="FILE",
+                       help="the merged policy file (no default)")
+    merge.add_argument("--force", action="store_true", help="replace --out if it exists")
+    merge.set_defaults(run=_merge)
 
     report = sub.add_parser("report", help="rebuild the HTML report of a run directory",
                             description="Writes RUN_DIR/index.html from the files a run wrote "

@@ -316,6 +316,59 @@ class QFunction:
         self._visits[index, action] += 1
         return change
 
+    # --- runs trained apart, read as one ----------------------------------------------
+    _READ_SETTINGS = ("state_names", "action_names", "novelty_threshold", "initial_value",
+                      "reach", "neighbours", "kernel_width")
+
+    @classmethod
+    def union(cls, tables, names=None):
+        """One table holding every stored state of `tables` (runs trained apart: other seeds,
+        other machines), each with its values, tries and rule amounts as they were. With
+        several neighbours a read then averages the evidence of every run near the state
+        read, weighted as within one run. The tables must read alike (names, scales, h,
+        reach, neighbours, kernel width, initial value, rules); `names` (one per table, for
+        the error) default to their positions."""
+        tables = list(tables)
+        if not tables:
+            raise ValueError("union: no tables given")
+        names = list(names) if names is not None else [f"table {i}" for i in
+                                                       range(len(tables))]
+        first = tables[0]
+        rules = [(r.where, r.action, r.amount) for r in first.rules]
+        for name, table in zip(names[1:], tables[1:]):
+            for setting in cls._READ_SETTINGS:
+                if getattr(table, setting) != getattr(first, setting):
+                    mine, theirs = getattr(table, setting), getattr(first, setting)
+                    raise ValueError(f"{name}: its {setting} ({mine}) is not {names[0]}'s "
+                                     f"({theirs})")
+            if not np.array_equal(table.scales, first.scales):
+                raise ValueError(f"{name}: its scales differ from {names[0]}'s")
+            if [(r.where, r.action, r.amount) for r in table.rules] != rules:
+                raise ValueError(f"{name}: its strategy rules differ from {names[0]}'s")
+        done = [t.metadata.get("training", {}) for t in tables]
+        metadata = {"union_of": len(tables), "config_yaml": first.metadata.get("config_yaml"),
+                    "training": {"episodes_done": sum(d.get("episodes_done", 0) for d in done),
+                                 "grasps": sum(d.get("grasps", 0) for d in done),
+                                 "wall_s": sum(d.get("wall_s", 0.0) for d in done),
+                                 "value_iteration_done": all(d.get("value_iteration_done",
+                                                                   False) for d in done)}}
+        union = cls(first.state_names, first.action_names, first.scales,
+                    first.novelty_threshold, initial_value=first.initial_value,
+                    rebuild_every=first.rebuild_every, metadata=metadata, reach=first.reach,
+                    neighbours=first.neighbours, kernel_width=first.kernel_width)
+        for table in tables:
+            union._append(table.states, table.values, table.visits, table.bonus)
+        union.rules = list(first.rules)
+        return union
+
+    def _append(self, states, values, visits, bonus):
+        """Stores rows as they were saved (their rule amounts included: call it before the
+        rules are set), then rebuilds the tree over all."""
+        for state, row, count, extra in zip(states, values, visits, bonus):
+            i = self.add(state, row)
+            self._visits[i], self._bonus[i] = count, extra
+        self._rebuild()
+
     # --- saving and loading ----------------------------------------------------------
     def save(self, path):
         """Writes arrays and metadata to one .npz file, through a temporary file and a rename."""
@@ -375,10 +428,7 @@ class QFunction:
             raise PolicyFileError(f"{path}: arrays of shape {states.shape}, {values.shape} do "
                                   f"not match {metadata['size']} states x {n} variables x {a} "
                                   "actions")
-        for state, row, count, extra in zip(states, values, visits, bonus):
-            i = q.add(state, row)
-            q._visits[i], q._bonus[i] = count, extra
-        q._rebuild()
+        q._append(states, values, visits, bonus)
         # Rules apply to states stored from now on; the stored ones carry them already.
         from grasp.strategy import parse_rule
         q.rules = [parse_rule(r["where"], r["prefer"], r["by"]) for r in metadata.get("strategies", [])]

@@ -221,3 +221,39 @@ def test_bad_policy_files_stop_eval_with_one_line(tmp_path, capsys, name, messag
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert message in err and name in err
     assert not out.exists()
+
+
+def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_be(tmp_path,
+                                                                                  capsys):
+    from grasp.actions import ACTION_NAMES
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES
+
+    def table(path, position, kernel_width=1.5):
+        q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1.0, neighbours=16,
+                      kernel_width=kernel_width)
+        state = np.zeros(29)
+        state[0] = position
+        q.update(q.add(state), 2, 5.0, 1.0)
+        q.save(path)
+        return path
+
+    a, b = table(tmp_path / "a.npz", 0.0), table(tmp_path / "b.npz", 1.0)
+    out = tmp_path / "merged.npz"
+    code, text, err = run_cli(["merge", "--out", str(out), str(a), str(b)], capsys)
+    assert code == 0 and err == "" and "2 states (1 + 1) from 2 policies" in text
+    merged = QFunction.load(out)
+    assert len(merged) == 2 and merged.visits[:, 2].tolist() == [1, 1]
+    # An existing --out is kept unless --force; one policy, or ones that read differently,
+    # are refused with one line, and nothing is written.
+    code, _, err = run_cli(["merge", "--out", str(out), str(a), str(b)], capsys)
+    assert code == 2 and "exists: pass --force" in err
+    assert run_cli(["merge", "--force", "--out", str(out), str(a), str(b)], capsys)[0] == 0
+    other = tmp_path / "other.npz"
+    for args, message in (([str(a)], "at least two policy files"),
+                          ([str(a), str(table(tmp_path / "c.npz", 2.0, 3.0))],
+                           "its kernel_width (3.0) is not"),
+                          ([str(a), str(tmp_path / "missing.npz")], "no such policy file")):
+        code, _, err = run_cli(["merge", "--out", str(other), *args], capsys)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and message in err
+        assert not other.exists()

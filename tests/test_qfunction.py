@@ -167,6 +167,56 @@ def test_bad_policy_files_say_what_is_wrong(tmp_path):
         QFunction.load(other)
 
 
+def _one_state_table(position_m, value, tries, **kwargs):
+    q = make_q(h=0.5, neighbours=2, kernel_width=1.0, **kwargs)
+    state = np.zeros(29)
+    state[0] = position_m
+    i = q.add(state)
+    for _ in range(tries):
+        q.update(i, 0, value, 1.0)
+    return q
+
+
+def test_a_union_of_runs_reads_their_evidence_as_one_table_holding_it_would(tmp_path):
+    """Two runs, each with one state: learned 10 at the origin (tried once), 4 at 2 units
+    (tried twice). Read between them, their union weighs the tries (10·1 + 4·2) / 3 = 6 as
+    the kernel does within one run; each run alone reads its own value."""
+    a, b = _one_state_table(0.0, 10.0, 1), _one_state_table(0.02, 4.0, 2)
+    a.metadata["training"] = {"episodes_done": 300, "grasps": 120, "wall_s": 100.0,
+                              "value_iteration_done": True}
+    b.metadata["training"] = {"episodes_done": 200, "grasps": 80, "wall_s": 50.0,
+                              "value_iteration_done": True}
+    between = np.zeros(29)
+    between[0] = 0.01
+    assert (a.learned(between)[0], b.learned(between)[0]) == (10.0, 4.0)
+    union = QFunction.union([a, b])
+    assert len(union) == 2 and union.learned(between)[0] == pytest.approx(6.0)
+    assert union.learned(between)[1] == 0.0  # tried in neither run: the initial value
+    assert union.metadata["training"]["episodes_done"] == 500
+    assert union.metadata["union_of"] == 2
+    union.save(tmp_path / "union.npz")
+    assert QFunction.load(tmp_path / "union.npz").learned(between)[0] == pytest.approx(6.0)
+    # The runs are left as they were.
+    assert (len(a), len(b), a.learned(between)[0]) == (1, 1, 10.0)
+
+
+def test_tables_that_read_differently_are_not_merged():
+    from grasp.strategy import parse_rule
+
+    base = _one_state_table(0.0, 1.0, 1)
+    with pytest.raises(ValueError, match="second: its kernel_width \\(2.0\\) is not first's"):
+        QFunction.union([base, make_q(h=0.5, neighbours=2, kernel_width=2.0)],
+                        names=["first", "second"])
+    with pytest.raises(ValueError, match="its reach"):
+        QFunction.union([base, make_q(h=0.5, neighbours=2, kernel_width=1.0, reach=2.0)])
+    ruled = _one_state_table(0.0, 1.0, 1)
+    ruled.inject(parse_rule("p_PO_z < 0.07", "close", 10.0))
+    with pytest.raises(ValueError, match="strategy rules differ"):
+        QFunction.union([base, ruled])
+    with pytest.raises(ValueError, match="no tables"):
+        QFunction.union([])
+
+
 def test_bad_states_are_refused():
     q = make_q()
     with pytest.raises(ValueError, match="29 values"):
