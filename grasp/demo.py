@@ -33,10 +33,10 @@ import numpy as np
 from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
-from grasp.evaluation import (GreedyPolicy, JudgeSettings, RandomPolicy, ScriptedPolicy,
-                              deepest_penetration_m, evaluate, evaluate_objects,
+from grasp.evaluation import (Batch, GreedyPolicy, JudgeSettings, RandomPolicy,
+                              ScriptedPolicy, deepest_penetration_m, evaluate_batches,
                               evaluation_pool, judge_settings, rules_policy, run_trial,
-                              trial_draws, trial_seed)
+                              summary_row, trial_draws, trial_seed)
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
@@ -212,42 +212,37 @@ def run_demo(out_dir, config_path=None, quick=False, out=print, adjust=None):
 
 
 def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
-    """Every policy on every object and condition, then the test set: the results, written
-    to out_dir/eval as they come."""
-    evaluations = []
-    for name in demo.objects:
-        config.scene.object = name
-        source = resolve_object(name)
-        for condition in demo.conditions:
-            for policy_name in POLICIES:
-                trials = trials_for(policy_name, condition, demo)
-                result = evaluate(config, source, policies[policy_name], trials, demo.seed,
-                                  condition, out=lambda line: None, pool=pool,
-                                  judge=demo_judge(config, condition))
-                write_atomically(eval_path(out_dir, policy_name, name, condition),
-                                 json.dumps(result, indent=1) + "\n")
-                evaluations.append(result)
-                out(f"  {name:7s} {condition:7s} {policy_name:13s} lift "
-                    f"{result['lift_success_rate']:4.0%}  shake "
-                    f"{result['shake_success_rate']:4.0%}  ({trials} trial"
-                    f"{'' if trials == 1 else 's'}, "
-                    f"{time.perf_counter() - t0:.0f} s)")
-    test_set_results = []
-    if test_set:
+    """Every policy on every object and condition, then the test set, in one stream of trials
+    (no worker waits at an evaluation's end): the results, written to out_dir/eval as each
+    evaluation's last trial comes in."""
+    runs = [(name, condition, policy_name) for name in demo.objects
+            for condition in demo.conditions for policy_name in POLICIES]
+    ablation = [Batch(resolve_object(name), policies[policy_name],
+                      trials_for(policy_name, condition, demo), demo.seed, condition,
+                      demo_judge(config, condition)) for name, condition, policy_name in runs]
+    tested_by = [policy_name for policy_name in ("learned", "scripted") for _ in test_set]
+    tested = [Batch(source, policies[policy_name], demo.test_set_trials, demo.seed)
+              for policy_name in ("learned", "scripted") for source in test_set]
+    evaluations, test_set_results = [], []
+    results = evaluate_batches(config, ablation + tested, pool=pool)
+    for (name, condition, policy_name), batch, result in zip(runs, ablation, results):
+        write_atomically(eval_path(out_dir, policy_name, name, condition),
+                         json.dumps(result, indent=1) + "\n")
+        evaluations.append(result)
+        out(f"  {name:7s} {condition:7s} {policy_name:13s} lift "
+            f"{result['lift_success_rate']:4.0%}  shake "
+            f"{result['shake_success_rate']:4.0%}  ({batch.trials} trial"
+            f"{'' if batch.trials == 1 else 's'}, {time.perf_counter() - t0:.0f} s)")
+    if tested:
         out(f"  the test set ({len(test_set)} objects never trained on), learned and scripted, "
             f"{demo.test_set_trials} trial{'' if demo.test_set_trials == 1 else 's'} each at "
             "rest")
-        for policy_name in ("learned", "scripted"):
-            for result in evaluate_objects(config, test_set, policies[policy_name],
-                                           demo.test_set_trials, demo.seed,
-                                           out=lambda line: out(f"  {policy_name:9s}{line}"),
-                                           pool=pool):
-                write_atomically(out_dir / "eval" / "test_set" /
-                                 f"{policy_name}_{result['object']}.json",
-                                 json.dumps(result, indent=1) + "\n")
-                test_set_results.append(dict(
-                    {k: v for k, v in result.items() if k != "per_trial"},
-                    deepest_penetration_m=deepest_penetration_m(result)))
+    for policy_name, result in zip(tested_by, results):
+        write_atomically(out_dir / "eval" / "test_set" / f"{policy_name}_{result['object']}.json",
+                         json.dumps(result, indent=1) + "\n")
+        test_set_results.append(dict({k: v for k, v in result.items() if k != "per_trial"},
+                                     deepest_penetration_m=deepest_penetration_m(result)))
+        out(f"  {policy_name:9s}  {summary_row(result)}")
     return evaluations, test_set_results
 
 

@@ -486,49 +486,76 @@ def training_draw(seed, episode, ranges) -> TrialDraw:
     return draw
 
 
+@dataclass(frozen=True)
+class Batch:
+    """One evaluation's trials: a policy on an object, `trials` seeded draws of `seed`, in one
+    condition, judged by `judge` (None: the config's judge)."""
+    source: object
+    policy: object
+    trials: int
+    seed: int
+    condition: str = "static"
+    judge: JudgeSettings | None = None
+
+
+def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
+    """The results of several evaluations, in order, each as soon as its trials are in. All
+    their trials go to the workers as one stream, so that no worker waits at the end of one
+    evaluation for another's last trial; each trial is the same job, and gives the same
+    record, as in an evaluation of its own. `on_trial(batch, record, done)` hears of each
+    trial as it comes."""
+    from grasp.objects import portable_source
+
+    ranges = config.evaluation
+    if pool is not None and getattr(pool, "evaluation_key", None) != _evaluation_key(config):
+        raise ValueError("evaluate: the pool was opened for another config")
+    jobs, owners = [], []
+    for b, batch in enumerate(batches):
+        check_condition(batch.condition)
+        traveling = portable_source(batch.source)
+        judge = batch.judge or judge_settings(ranges)
+        jobs += [(traveling, batch.policy, k, draw, trial_seed(batch.seed, k), batch.condition,
+                  judge) for k, draw in enumerate(trial_draws(batch.seed, batch.trials, ranges))]
+        owners += [b] * batch.trials
+    records = [[] for _ in batches]
+    with _pool_or_new(pool, config, workers, len(jobs)) as running:
+        for b, record in zip(owners, running.map("trial_job", jobs)):
+            batch = batches[b]
+            records[b].append(record)
+            if on_trial is not None:
+                on_trial(batch, record, len(records[b]))
+            if len(records[b]) == batch.trials:
+                yield summarize(records[b], batch.source.name, batch.policy.name,
+                                batch.condition, batch.seed, ranges)
+
+
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
              out=print, pool=None, judge: JudgeSettings | None = None):
     """Success rates with Wilson intervals and the per-trial records. Trial k's draws and
     seed depend only on (seed, k): the result is the same with any number of workers and on
     any backend. `pool` (from `evaluation_pool(config)`) runs the trials; without one, this
     evaluation opens its own. `judge`: by default, `judge_settings(config.evaluation)`."""
-    from grasp.objects import portable_source
+    def say(batch, record, done):
+        note = f" ({record['error']})" if record["error"] else ""
+        out(f"  {source.name} {condition} {policy.name}: trial {record['trial']} "
+            f"({done} of {trials}) lift "
+            f"{'ok' if record['lift_success'] else 'no'}, shake "
+            f"{'ok' if record['shake_success'] else 'no'}{note}")
 
-    ranges = config.evaluation
-    check_condition(condition)
-    if pool is not None and getattr(pool, "evaluation_key", None) != _evaluation_key(config):
-        raise ValueError("evaluate: the pool was opened for another config")
-    traveling = portable_source(source)
-    judge = judge or judge_settings(ranges)
-    jobs = [(traveling, policy, k, draw, trial_seed(seed, k), condition, judge)
-            for k, draw in enumerate(trial_draws(seed, trials, ranges))]
-    records = []
-    with _pool_or_new(pool, config, workers, trials) as running:
-        for record in running.map("trial_job", jobs):
-            records.append(record)
-            note = f" ({record['error']})" if record["error"] else ""
-            out(f"  {source.name} {condition} {policy.name}: trial {record['trial']} "
-                f"({len(records)} of {trials}) lift "
-                f"{'ok' if record['lift_success'] else 'no'}, shake "
-                f"{'ok' if record['shake_success'] else 'no'}{note}")
-    return summarize(records, source.name, policy.name, condition, seed, ranges)
+    (result,) = evaluate_batches(config, [Batch(source, policy, trials, seed, condition, judge)],
+                                 workers, pool, on_trial=say)
+    return result
 
 
 def evaluate_objects(config, sources, policy, trials, seed, condition="static", workers=None,
                      out=print, pool=None):
-    """The same trials (trial k: the same draw and seed) on each object in turn, on one pool;
-    the results in order, each as `evaluate` gives it, with its deepest penetration."""
-    import copy
-
+    """The same trials (trial k: the same draw and seed) on each object, on one pool and in
+    one stream of trials; the results in order, each as `evaluate` gives it."""
     results = []
-    with _pool_or_new(pool, config, workers, trials) as running:
-        for source in sources:
-            each = copy.deepcopy(config)
-            each.scene.object = source.path or source.name
-            result = evaluate(each, source, policy, trials, seed, condition,
-                              out=lambda line: None, pool=running)
-            results.append(result)
-            out(f"  {summary_row(result)}")
+    for result in evaluate_batches(config, [Batch(source, policy, trials, seed, condition)
+                                            for source in sources], workers, pool):
+        results.append(result)
+        out(f"  {summary_row(result)}")
     return results
 
 

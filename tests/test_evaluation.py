@@ -235,15 +235,23 @@ def test_the_moving_condition_carries_the_object_toward_the_hand():
 
 
 def test_parallel_trials_give_the_serial_records_and_the_moving_schema():
-    from grasp.evaluation import ScriptedPolicy, evaluate
+    """Two evaluations streamed to two workers as one (as the demo runs its evaluations)
+    give each the records it gets alone and serially."""
+    from grasp.evaluation import (Batch, JudgeSettings, RandomPolicy, ScriptedPolicy,
+                                  evaluate, evaluate_batches)
     from grasp.objects import resolve_object
     config = load_config()
     config.evaluation.episode_time_s = 2.5
-    serial = evaluate(config, resolve_object("box"), ScriptedPolicy(), 2, 5, "moving",
-                      workers=1, out=lambda line: None)
-    parallel = evaluate(config, resolve_object("box"), ScriptedPolicy(), 2, 5, "moving",
-                        workers=2, out=lambda line: None)
-    assert serial["per_trial"] == parallel["per_trial"]
+    batches = [Batch(resolve_object("box"), ScriptedPolicy(), 2, 5, "moving"),
+               Batch(resolve_object("mug"), RandomPolicy(), 1, 6, "static",
+                     JudgeSettings(standard_push_time_s=0.0))]
+    alone = [evaluate(config, b.source, b.policy, b.trials, b.seed, b.condition, workers=1,
+                      out=lambda line: None, judge=b.judge) for b in batches]
+    streamed = list(evaluate_batches(config, batches, workers=2))
+    assert [r["per_trial"] for r in streamed] == [r["per_trial"] for r in alone]
+    assert [(r["object"], r["policy"], r["trials"]) for r in streamed] == \
+        [("box", "scripted", 2), ("mug", "random", 1)]
+    serial = alone[0]
     assert serial["condition"] == "moving"
     assert serial["ranges"]["moving_speed_m_per_s"] == [0.1, 0.3]
     for record in serial["per_trial"]:
