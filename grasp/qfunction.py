@@ -337,8 +337,8 @@ class QFunction:
         rules = [(r.where, r.action, r.amount) for r in first.rules]
         for name, table in zip(names[1:], tables[1:]):
             for setting in cls._READ_SETTINGS:
-                if getattr(table, setting) != getattr(first, setting):
-                    mine, theirs = getattr(table, setting), getattr(first, setting)
+                mine, theirs = getattr(table, setting), getattr(first, setting)
+                if mine != theirs:
                     raise ValueError(f"{name}: its {setting} ({mine}) is not {names[0]}'s "
                                      f"({theirs})")
             if not np.array_equal(table.scales, first.scales):
