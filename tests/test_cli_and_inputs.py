@@ -253,7 +253,8 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
     for args, message in (([str(a)], "at least two policy files"),
                           ([str(a), str(table(tmp_path / "c.npz", 2.0, 3.0))],
                            "its kernel_width (3.0) is not"),
-                          ([str(a), str(tmp_path / "missing.npz")], "no such policy file")):
+                          ([str(a), str(tmp_path / "missing.npz")], "no such policy file"),
+                          ([str(a), str(other)], "is one of the policies merged")):
         code, _, err = run_cli(["merge", "--out", str(other), *args], capsys)
         assert code == 2 and len(err.strip().splitlines()) == 1 and message in err
         assert not other.exists()
