@@ -220,11 +220,11 @@ def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
     ablation = [Batch(resolve_object(name), policies[policy_name],
                       trials_for(policy_name, condition, demo), demo.seed, condition,
                       demo_judge(config, condition)) for name, condition, policy_name in runs]
-    tested_by = [policy_name for policy_name in ("learned", "scripted") for _ in test_set]
-    tested = [Batch(source, policies[policy_name], demo.test_set_trials, demo.seed)
+    tested = [(policy_name, Batch(source, policies[policy_name], demo.test_set_trials,
+                                  demo.seed))
               for policy_name in ("learned", "scripted") for source in test_set]
     evaluations, test_set_results = [], []
-    results = evaluate_batches(config, ablation + tested, pool=pool)
+    results = evaluate_batches(config, ablation + [b for _, b in tested], pool=pool)
     for (name, condition, policy_name), batch, result in zip(runs, ablation, results):
         write_atomically(eval_path(out_dir, policy_name, name, condition),
                          json.dumps(result, indent=1) + "\n")
@@ -237,7 +237,7 @@ def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
         out(f"  the test set ({len(test_set)} objects never trained on), learned and scripted, "
             f"{demo.test_set_trials} trial{'' if demo.test_set_trials == 1 else 's'} each at "
             "rest")
-    for policy_name, result in zip(tested_by, results):
+    for (policy_name, _), result in zip(tested, results):
         write_atomically(out_dir / "eval" / "test_set" / f"{policy_name}_{result['object']}.json",
                          json.dumps(result, indent=1) + "\n")
         test_set_results.append(dict({k: v for k, v in result.items() if k != "per_trial"},
