@@ -243,6 +243,14 @@ def _standard(result) -> str:
     return f", standard shake {rate:.0%} (95% {low:.0%}–{high:.0%})"
 
 
+def _say_decision_period(policy, config):
+    """A policy decides at the rate it was trained at; say so where the config differs."""
+    period = getattr(policy, "decision_period_s", None)
+    if period is not None and period != config.decision_period_s:
+        print(f"note: {policy.name} decides every {period:g} s, as it was trained (the "
+              f"config's decision_period_s is {config.decision_period_s:g} s)")
+
+
 def _eval(args):
     import json
 
@@ -251,7 +259,9 @@ def _eval(args):
 
     if args.objects:
         config = _apply_parallel(args, load_config(args.config))
-        return _eval_objects(args, config, make_policy(args.policy, config))
+        policy = make_policy(args.policy, config)
+        _say_decision_period(policy, config)
+        return _eval_objects(args, config, policy)
     if args.out or args.force:
         raise UsageError("--out and --force go with --objects; one object's results go to "
                          "--json FILE")
@@ -262,6 +272,7 @@ def _eval(args):
         config.scene.object = args.object
     source = _object_of(config, "--object" if args.object is not None else None)
     policy = make_policy(args.policy, config)
+    _say_decision_period(policy, config)
     result = evaluate(config, source, policy, args.trials, args.seed, args.condition,
                       workers=args.workers)
     print(f"{source.name} {args.condition}, {policy.name}: lift "

@@ -267,6 +267,13 @@ class DemoConfig:
     # names its objects (names or SDF paths); empty: every object of models/test_set.
     test_set: list[str] = field(default_factory=list)
     test_set_trials: int = 10
+    # The learner alone (`learned-alone`, no strategy rules) decides every
+    # `alone_decision_period_s` (0: `decision_period_s`, the paper's form) and trains for
+    # `alone_episodes` (0: `learner.episodes`). Decided every 0.5 s, `approach` and `close`
+    # each bring the hand most of the way in one decision, and the grasp lies a few
+    # decisions from the start instead of twenty (README, "What learning buys").
+    alone_decision_period_s: float = 0.5
+    alone_episodes: int = 1000
 
 
 @dataclass
@@ -345,9 +352,13 @@ def validate(config: GraspConfig) -> GraspConfig:
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m"):
         _check_positive(f"controller.{name}", getattr(c, name))
     _check_positive("decision_period_s", config.decision_period_s)
-    if config.decision_period_s < c.control_period_s:
-        raise ConfigError("decision_period_s must be at least controller.control_period_s, got "
-                          f"{config.decision_period_s} < {c.control_period_s}")
+    for name, period in (("decision_period_s", config.decision_period_s),
+                         ("demo.alone_decision_period_s", config.demo.alone_decision_period_s)):
+        if name.startswith("demo.") and period == 0:
+            continue  # the learner alone decides at decision_period_s
+        if not (math.isfinite(period) and period >= c.control_period_s):
+            raise ConfigError(f"{name} must be at least controller.control_period_s "
+                              f"({c.control_period_s}), got {period}")
     r = config.reward
     for name in ("wp", "wc", "wq", "wv", "we", "transient_speed_m_per_s"):
         value = getattr(r, name)
@@ -493,6 +504,8 @@ def _validate_demo(d: DemoConfig):
             raise ConfigError(f"demo.{name} must be at least 1, got {getattr(d, name)}")
     if d.test_set_trials < 0:
         raise ConfigError(f"demo.test_set_trials must be at least 0, got {d.test_set_trials}")
+    if d.alone_episodes < 0:
+        raise ConfigError(f"demo.alone_episodes must be at least 0, got {d.alone_episodes}")
     if not d.objects:
         raise ConfigError("demo.objects is empty")
     for condition in d.conditions:

@@ -34,9 +34,10 @@ from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import load_config
 from grasp.evaluation import (Batch, GreedyPolicy, JudgeSettings, RandomPolicy,
-                              ScriptedPolicy, deepest_penetration_m, evaluate_batches,
-                              evaluation_pool, judge_settings, rules_policy, run_trial,
-                              summary_row, trial_draws, trial_seed)
+                              ScriptedPolicy, config_for_policy, deepest_penetration_m,
+                              evaluate_batches, evaluation_pool, judge_settings, rules_policy,
+                              run_trial, summary_row, trained_decision_period, trial_draws,
+                              trial_seed)
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
@@ -79,11 +80,20 @@ def run_files(out_dir) -> list:
 
 
 def alone_config(config):
-    """The paper's learner alone: no strategy rules. `reach` is there to let the rules speak
-    beyond what was learned; with no rules, the learned values are read at any distance."""
+    """The learner alone: no strategy rules, deciding every `demo.alone_decision_period_s`
+    for `demo.alone_episodes` (with as many validation checkpoints as the run with rules).
+    `reach` is there to let the rules speak beyond what was learned; with no rules, the
+    learned values are read at any distance."""
     alone = copy.deepcopy(config)
-    alone.learner.strategies = []
-    alone.learner.reach = math.inf
+    L, demo = alone.learner, config.demo
+    L.strategies = []
+    L.reach = math.inf
+    if demo.alone_decision_period_s > 0:
+        alone.decision_period_s = demo.alone_decision_period_s
+    if demo.alone_episodes > 0:
+        checkpoints = max(1, config.learner.episodes // config.learner.checkpoint_every)
+        L.episodes = demo.alone_episodes
+        L.checkpoint_every = max(1, L.episodes // checkpoints)
     return alone
 
 
@@ -99,6 +109,7 @@ def make_quick(config):
     d.conditions = [c for c in d.conditions if c in QUICK["conditions"]] or QUICK["conditions"]
     d.test_set = (d.test_set or list(test_set_names()))[:QUICK["test_set_objects"]]
     d.test_set_trials = min(d.test_set_trials, QUICK["test_set_trials"])
+    d.alone_episodes = 0  # as many as the run with rules
     if L.time_step_s > 0:
         config.plant.time_step = L.time_step_s
     return config
@@ -144,7 +155,7 @@ def run_demo(out_dir, config_path=None, quick=False, out=print, adjust=None):
     train(config, out_dir, progress=lambda line: out(f"  {line}"))
     timing["training_s"] = time.perf_counter() - t0
     out(f"[2/5] training on {demo.train_object}, no strategy rules (learned alone): "
-        f"{describe_training(config)}")
+        f"{describe_training(alone_config(config))}")
     t0 = time.perf_counter()
     train(alone_config(config), out_dir, progress=lambda line: out(f"  {line}"),
           files=ALONE_FILES)
@@ -256,7 +267,7 @@ def demo_judge(config, condition) -> JudgeSettings:
 def describe_training(config):
     L = config.learner
     return (f"value iteration depth {L.value_iteration_depth} from {len(L.initiation_set)} "
-            f"starts, then {L.episodes} episodes")
+            f"starts, then {L.episodes} episodes, deciding every {config.decision_period_s:g} s")
 
 
 def eval_path(out_dir, policy, name, condition):
@@ -301,6 +312,7 @@ def record_trial(config, name, policy, seed, html_path, condition="static"):
     from grasp.diagram import make_grasp_diagram
     from grasp.recording import make_meshcat, recorder_for
 
+    config = config_for_policy(config, policy)
     grasp = make_grasp_diagram(config, resolve_object(name), meshcat=make_meshcat())
     simulator = Simulator(grasp.diagram)
     recorder = recorder_for(grasp)
@@ -354,11 +366,15 @@ def headline(evaluations, q, q_alone, episodes, episodes_alone):
     def grasps(rows):
         return sum(bool(e["grasped"]) for e in rows)
 
+    def every(table):
+        period = trained_decision_period(table)
+        return "" if period is None else f", deciding every {period:g} s"
+
     return (f"Trained on the box for {len(episodes)} episodes with the strategy rules "
-            f"({grasps(episodes)} ending in a grasp, {len(q)} states) and for "
+            f"({grasps(episodes)} ending in a grasp, {len(q)} states{every(q)}) and for "
             f"{len(episodes_alone)} without them ({grasps(episodes_alone)}, {len(q_alone)} "
-            f"states). Frozen, lift / shake: learned {results('learned')}. Learned alone: "
-            f"{results('learned-alone')}.")
+            f"states{every(q_alone)}). Frozen, lift / shake: learned {results('learned')}. "
+            f"Learned alone: {results('learned-alone')}.")
 
 
 def notes(evaluations, comparisons):

@@ -222,14 +222,36 @@ class KeepsItsGrasp:
 
 
 class GreedyPolicy(KeepsItsGrasp):
-    """A frozen Q-function: the greedy action at the nearest stored state."""
+    """A frozen Q-function: the greedy action at the nearest stored state. It decides as often
+    as it did in training (`decision_period_s`, from the config its file keeps; None when the
+    file keeps none: every period of the evaluation's config)."""
 
     def __init__(self, q, name="learned"):
         super().__init__()
         self.q, self.name = q, name
+        self.decision_period_s = trained_decision_period(q)
 
     def choose(self, state) -> int:
         return self.q.greedy(state)
+
+
+def trained_decision_period(q):
+    """The decision period a Q-function was trained with, or None when it keeps no config."""
+    text = q.metadata.get("config_yaml")
+    if not text:
+        return None
+    from grasp.config import config_from_yaml
+
+    return config_from_yaml(text).decision_period_s
+
+
+def config_for_policy(config, policy):
+    """`config` with the policy's own decision period, where it has one: a policy acts at
+    the rate it learned at, whatever the evaluation's config says."""
+    period = getattr(policy, "decision_period_s", None)
+    if period is None or period == config.decision_period_s:
+        return config
+    return dataclasses.replace(config, decision_period_s=period)
 
 
 BASELINES = ("scripted", "random", "rules")
@@ -414,10 +436,12 @@ class EvaluationWorld:
         from pydrake.systems.analysis import Simulator
 
         source, policy, trial, draw, seed, condition, judge = job
-        if source not in self.diagrams:
-            grasp = make_grasp_diagram(self.config, source_on_this_machine(source))
-            self.diagrams[source] = (grasp, Simulator(grasp.diagram))
-        grasp, simulator = self.diagrams[source]
+        config = config_for_policy(self.config, policy)
+        key = (source, config.decision_period_s)  # the diagram decides at the policy's rate
+        if key not in self.diagrams:
+            grasp = make_grasp_diagram(config, source_on_this_machine(source))
+            self.diagrams[key] = (grasp, Simulator(grasp.diagram))
+        grasp, simulator = self.diagrams[key]
         record = run_trial(grasp, simulator, policy, draw, self.config.evaluation, seed,
                            condition, judge_settings=judge)
         record["trial"] = trial
@@ -526,7 +550,8 @@ def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
                 on_trial(batch, record, len(records[b]))
             if len(records[b]) == batch.trials:
                 yield summarize(records[b], batch.source.name, batch.policy.name,
-                                batch.condition, batch.seed, ranges)
+                                batch.condition, batch.seed, ranges,
+                                config_for_policy(config, batch.policy).decision_period_s)
 
 
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
@@ -594,7 +619,7 @@ def summary_table(results) -> str:
     return "\n".join(lines)
 
 
-def summarize(records, object_name, policy_name, condition, seed, ranges):
+def summarize(records, object_name, policy_name, condition, seed, ranges, decision_period_s):
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
@@ -620,4 +645,4 @@ def summarize(records, object_name, policy_name, condition, seed, ranges):
             "standard_shake_ci95": list(wilson_interval(sum(judged), len(judged)))
             if judged else None,
             "failed_simulations": sum(1 for r in records if r.get("error")),
-            "ranges": ranges_out, "per_trial": records}
+            "decision_period_s": decision_period_s, "ranges": ranges_out, "per_trial": records}

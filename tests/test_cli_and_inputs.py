@@ -120,6 +120,9 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("evaluation: {episode_time_s: 0}\n", "evaluation.episode_time_s must be a positive"),
     ("demo: {conditions: [windy]}\n", "demo.conditions: unknown condition 'windy'"),
     ("demo: {trials: 0}\n", "demo.trials must be at least 1"),
+    ("demo: {alone_decision_period_s: 0.01}\n",
+     "demo.alone_decision_period_s must be at least controller.control_period_s (0.02)"),
+    ("demo: {alone_episodes: -5}\n", "demo.alone_episodes must be at least 0"),
     # The validation set is never the test's draws.
     ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
      "learner.validation_seed must differ from demo.seed"),

@@ -34,6 +34,7 @@ demo:
   seed: 1
   test_set: [can]
   test_set_trials: 1
+  alone_episodes: 2
 """
 
 
@@ -74,6 +75,10 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
         saved = json.loads((demo_dir / "eval" / f"{e['policy']}_box_{e['condition']}.json")
                            .read_text())
         assert len(saved["per_trial"]) == e["trials"]
+        # The learner alone was trained deciding every 0.5 s, and is judged so.
+        assert e["decision_period_s"] == (0.5 if e["policy"] == "learned-alone" else 0.1)
+    assert "states, deciding every 0.1 s) and for 2 without them" in summary["headline"]
+    assert "states, deciding every 0.5 s). Frozen" in summary["headline"]
     timing = summary["timing"]
     assert timing["steps_per_s"] > 0 and timing["quality_ms"] > 0
     assert timing["decisions_per_s"] > 0 and timing["decisions_per_s_total"] > 0
@@ -353,3 +358,22 @@ def test_the_notes_name_each_target_missed_and_only_those():
     missed = [line for line in said if line.startswith("Target missed")]
     assert missed == ["Target missed: shake success of the scripted policy on the mug (static) "
                       "is 85%, the target 90%."]
+
+
+def test_the_learner_alone_decides_at_its_own_period_for_its_own_episodes():
+    from grasp.config import load_config
+    from grasp.demo import alone_config
+
+    config = load_config()
+    config.learner.episodes, config.learner.checkpoint_every = 300, 60
+    config.demo.alone_decision_period_s, config.demo.alone_episodes = 0.5, 1000
+    alone = alone_config(config)
+    assert alone.decision_period_s == 0.5 and alone.learner.episodes == 1000
+    assert alone.learner.strategies == [] and alone.learner.reach == float("inf")
+    # As many validation checkpoints as the run with rules: 300 / 60 = 5, so every 200.
+    assert alone.learner.checkpoint_every == 200
+    assert config.decision_period_s == 0.1 and config.learner.episodes == 300  # untouched
+    config.demo.alone_decision_period_s, config.demo.alone_episodes = 0.0, 0  # the paper's form
+    paper = alone_config(config)
+    assert (paper.decision_period_s, paper.learner.episodes, paper.learner.checkpoint_every) \
+        == (0.1, 300, 60)

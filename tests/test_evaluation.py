@@ -319,3 +319,65 @@ def test_a_trial_that_raises_fails_alone_and_the_evaluation_goes_on():
     # With the standard test off, the failed trial is not counted as failing it.
     assert result["per_trial"][1]["standard_shake_success"] is None
     assert result["standard_shake_success_rate"] is None
+
+
+class _TimedPolicy:
+    """Wraps a policy and keeps the times it was asked at (in this process: serial trials)."""
+
+    asked = []
+
+    def __init__(self, inner):
+        self.inner, self.name = inner, inner.name
+        self.decision_period_s = inner.decision_period_s
+
+    def reset(self, seed):
+        self.inner.reset(seed)
+
+    def act(self, time_s, state, grasped=False):
+        _TimedPolicy.asked.append(round(time_s, 9))
+        return self.inner.act(time_s, state, grasped)
+
+
+def test_a_policy_decides_at_the_period_it_was_trained_at(tmp_path, capsys):
+    import json
+
+    from grasp.actions import ACTION_NAMES
+    from grasp.cli import main
+    from grasp.config import config_to_yaml
+    from grasp.evaluation import evaluate, make_policy
+    from grasp.objects import resolve_object
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES
+
+    trained = load_config()
+    trained.decision_period_s = 0.5
+    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1e6)
+    q.add(np.zeros(29))
+    q.values[0, ACTION_NAMES.index("approach")] = 1.0
+    q.metadata["config_yaml"] = config_to_yaml(trained)
+    q.save(tmp_path / "slow.npz")
+    del q.metadata["config_yaml"]  # a file that keeps no config: the evaluation's period
+    q.save(tmp_path / "plain.npz")
+
+    config = load_config()  # decides every 0.1 s
+    config.evaluation.episode_time_s = 2.0
+    config.evaluation.standard_shake_time_s = 0.0
+    for name, period, times in (("slow", 0.5, [0.0, 0.5, 1.0, 1.5]),
+                                ("plain", 0.1, [round(0.1 * k, 9) for k in range(20)])):
+        policy = make_policy(str(tmp_path / f"{name}.npz"), config)
+        _TimedPolicy.asked = []
+        result = evaluate(config, resolve_object("box"), _TimedPolicy(policy), 1, 3, workers=1,
+                          out=lambda _: None)
+        assert result["decision_period_s"] == period
+        assert _TimedPolicy.asked == times
+    assert config.decision_period_s == 0.1  # the caller's config is left as it was
+
+    # The command line says so, and the record keeps it.
+    (tmp_path / "short.yaml").write_text(
+        "evaluation: {episode_time_s: 1.0, standard_shake_time_s: 0.0}\n")
+    out = tmp_path / "slow.json"
+    assert main(["eval", "--policy", str(tmp_path / "slow.npz"), "--config",
+                 str(tmp_path / "short.yaml"), "--trials", "1", "--json", str(out)]) == 0
+    assert "decides every 0.5 s, as it was trained (the config's decision_period_s is 0.1 s)" \
+        in capsys.readouterr().out
+    assert json.loads(out.read_text())["decision_period_s"] == 0.5
