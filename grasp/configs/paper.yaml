@@ -19,3 +19,7 @@ learner:
   discount: 0.9
   scale_angle_rad: 0.3
   scale_joint_rad: 0.2
+demo:
+  # The learner alone decides every decision_period_s (0.1 s) and trains learner.episodes.
+  alone_decision_period_s: 0.0
+  alone_episodes: 0
