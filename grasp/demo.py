@@ -5,8 +5,8 @@ Steps, all into DIR (default reports/demo):
    (grasp.training.train): DIR/policy.npz, DIR/episodes.jsonl, DIR/config.yaml,
    DIR/validation.jsonl (the frozen policy on a validation set at every checkpoint);
 2. training with no strategy rules at all, the paper's learner alone, deciding every
-   `demo.alone_decision_period_s` for `demo.alone_episodes`: DIR/policy_alone.npz, DIR/episodes_alone.jsonl, DIR/config_alone.yaml,
-   DIR/validation_alone.jsonl;
+   `demo.alone_decision_period_s` for `demo.alone_episodes`: DIR/policy_alone.npz,
+   DIR/episodes_alone.jsonl, DIR/config_alone.yaml, DIR/validation_alone.jsonl;
 3. the ablation: `learned` (rules and training), `learned-alone`, `rules` (the strategies
    alone, untrained), `scripted` and `random`, each on every object and condition of `demo`,
    the same seeded draws for all: DIR/eval/<policy>_<object>_<condition>.json, and for the
