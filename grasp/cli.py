@@ -306,6 +306,7 @@ def _demo(args):
 
 def _merge(args):
     from grasp.actions import ACTION_NAMES
+    from grasp.evaluation import trained_decision_period
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
@@ -322,6 +323,12 @@ def _merge(args):
         union = QFunction.union(tables, names=args.policies)
     except ValueError as e:
         raise PolicyFileError(f"cannot merge: {e}") from None
+    # The union decides at its first run's period: runs that decided at others cannot join.
+    periods = [trained_decision_period(t) for t in tables]
+    for name, period in zip(args.policies[1:], periods[1:]):
+        if period != periods[0]:
+            raise PolicyFileError(f"cannot merge: {name}: it decides every {period} s, "
+                                  f"{args.policies[0]} every {periods[0]} s")
     union.save(out)
     sizes = " + ".join(str(len(t)) for t in tables)
     print(f"wrote {out}: {len(union)} states ({sizes}) from {len(tables)} policies")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from grasp.cli import main
-from grasp.config import ConfigError, load_config
+from grasp.config import ConfigError, config_to_yaml, load_config
 from grasp.objects import ObjectModelError, resolve_object
 
 LINK = """<link name="{name}"><pose>{pose}</pose>
@@ -151,7 +151,6 @@ def test_config_loads_over_the_defaults(tmp_path):
     with pytest.raises(ConfigError, match="no such config file"):
         load_config(tmp_path / "missing.yaml")
     # An empty file, or one of comments only, changes nothing.
-    from grasp.config import config_to_yaml
     (tmp_path / "empty.yaml").write_text("# nothing yet\n")
     assert config_to_yaml(load_config(tmp_path / "empty.yaml")) == config_to_yaml(load_config())
 
@@ -232,9 +231,13 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
-    def table(path, position, kernel_width=1.5):
+    def table(path, position, kernel_width=1.5, decision_period_s=None):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1.0, neighbours=16,
                       kernel_width=kernel_width)
+        if decision_period_s is not None:
+            config = load_config()
+            config.decision_period_s = decision_period_s
+            q.metadata["config_yaml"] = config_to_yaml(config)
         state = np.zeros(29)
         state[0] = position
         q.update(q.add(state), 2, 5.0, 1.0)
@@ -256,6 +259,9 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
     for args, message in (([str(a)], "at least two policy files"),
                           ([str(a), str(table(tmp_path / "c.npz", 2.0, 3.0))],
                            "its kernel_width (3.0) is not"),
+                          ([str(table(tmp_path / "slow.npz", 0.0, decision_period_s=0.5)),
+                            str(table(tmp_path / "fast.npz", 1.0, decision_period_s=0.1))],
+                           "fast.npz: it decides every 0.1 s, "),
                           ([str(a), str(tmp_path / "missing.npz")], "no such policy file"),
                           ([str(a), str(other)], "is one of the policies merged")):
         code, _, err = run_cli(["merge", "--out", str(other), *args], capsys)
