@@ -82,18 +82,14 @@ def run_files(out_dir) -> list:
 def alone_config(config):
     """The learner alone: no strategy rules, deciding every `demo.alone_decision_period_s`
     for `demo.alone_episodes` (with as many validation checkpoints as the run with rules).
-    Deciding less often, it discounts as much per second as the run with rules: the
-    discount a decision, raised to the periods' ratio. `reach` is there to let the rules
-    speak beyond what was learned; with no rules, the learned values are read at any
-    distance."""
+    `reach` is there to let the rules speak beyond what was learned; with no rules, the
+    learned values are read at any distance."""
     alone = copy.deepcopy(config)
     L, demo = alone.learner, config.demo
     L.strategies = []
     L.reach = math.inf
     if demo.alone_decision_period_s > 0:
         alone.decision_period_s = demo.alone_decision_period_s
-        L.discount = config.learner.discount ** (alone.decision_period_s /
-                                                 config.decision_period_s)
     if demo.alone_episodes > 0:
         checkpoints = max(1, config.learner.episodes // config.learner.checkpoint_every)
         L.episodes = demo.alone_episodes

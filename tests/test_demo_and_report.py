@@ -369,13 +369,11 @@ def test_the_learner_alone_decides_at_its_own_period_for_its_own_episodes():
     config.demo.alone_decision_period_s, config.demo.alone_episodes = 0.5, 1000
     alone = alone_config(config)
     assert alone.decision_period_s == 0.5 and alone.learner.episodes == 1000
-    # The same discount a second: 0.98 a decision of 0.1 s is 0.98^5 = 0.9039 a decision of 0.5 s.
-    assert alone.learner.discount == pytest.approx(0.98 ** 5) and config.learner.discount == 0.98
     assert alone.learner.strategies == [] and alone.learner.reach == float("inf")
     # As many validation checkpoints as the run with rules: 300 / 60 = 5, so every 200.
     assert alone.learner.checkpoint_every == 200
     assert config.decision_period_s == 0.1 and config.learner.episodes == 300  # untouched
     config.demo.alone_decision_period_s, config.demo.alone_episodes = 0.0, 0  # the paper's form
     paper = alone_config(config)
-    assert (paper.decision_period_s, paper.learner.episodes, paper.learner.checkpoint_every,
-            paper.learner.discount) == (0.1, 300, 60, 0.98)
+    assert (paper.decision_period_s, paper.learner.episodes, paper.learner.checkpoint_every) \
+        == (0.1, 300, 60)
