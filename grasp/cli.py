@@ -245,8 +245,10 @@ def _standard(result) -> str:
 
 def _say_decision_period(policy, config):
     """A policy decides at the rate it was trained at; say so where the config differs."""
-    period = getattr(policy, "decision_period_s", None)
-    if period is not None and period != config.decision_period_s:
+    from grasp.evaluation import config_for_policy
+
+    period = config_for_policy(config, policy).decision_period_s
+    if period != config.decision_period_s:
         print(f"note: {policy.name} decides every {period:g} s, as it was trained (the "
               f"config's decision_period_s is {config.decision_period_s:g} s)")
 

@@ -352,10 +352,10 @@ def validate(config: GraspConfig) -> GraspConfig:
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m"):
         _check_positive(f"controller.{name}", getattr(c, name))
     _check_positive("decision_period_s", config.decision_period_s)
-    for name, period in (("decision_period_s", config.decision_period_s),
-                         ("demo.alone_decision_period_s", config.demo.alone_decision_period_s)):
-        if name.startswith("demo.") and period == 0:
-            continue  # the learner alone decides at decision_period_s
+    periods = {"decision_period_s": config.decision_period_s}
+    if config.demo.alone_decision_period_s != 0:  # 0: the learner alone decides as above
+        periods["demo.alone_decision_period_s"] = config.demo.alone_decision_period_s
+    for name, period in periods.items():
         if not (math.isfinite(period) and period >= c.control_period_s):
             raise ConfigError(f"{name} must be at least controller.control_period_s "
                               f"({c.control_period_s}), got {period}")

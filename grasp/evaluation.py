@@ -17,6 +17,7 @@ space; this one is held by its servos, so the motion is measured in the palm's f
 """
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -238,11 +239,15 @@ class GreedyPolicy(KeepsItsGrasp):
 def trained_decision_period(q):
     """The decision period a Q-function was trained with, or None when it keeps no config."""
     text = q.metadata.get("config_yaml")
-    if not text:
-        return None
+    return _decision_period_in(text) if text else None
+
+
+@functools.lru_cache(maxsize=8)
+def _decision_period_in(config_yaml):
+    # Parsed once per config text: training's validation makes a policy for every trial.
     from grasp.config import config_from_yaml
 
-    return config_from_yaml(text).decision_period_s
+    return config_from_yaml(config_yaml).decision_period_s
 
 
 def config_for_policy(config, policy):
