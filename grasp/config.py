@@ -79,6 +79,10 @@ class ControllerConfig:
     # Beyond this horizontal distance from the object the approach moves at a safe height.
     approach_align_tolerance_m: float = 0.01
     approach_safe_height_m: float = 0.03
+    # The approach's own speed, twice the other palm moves': from anywhere in the evaluation's
+    # start ranges it lands within about half a second, so one decision of the learner alone
+    # (every 0.5 s) brings the palm onto the top instead of leaving it in mid-air.
+    approach_speed_m_per_s: float = 0.24
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -349,7 +353,8 @@ def validate(config: GraspConfig) -> GraspConfig:
         if gains.ki_per_s < 0:
             raise ConfigError(f"controller.{group}.ki_per_s must be >= 0, got {gains.ki_per_s}")
     for name in ("palm_speed_m_per_s", "wrist_speed_rad_per_s", "finger_speed_rad_per_s",
-                 "thumb_speed_rad_per_s", "approach_align_tolerance_m"):
+                 "thumb_speed_rad_per_s", "approach_align_tolerance_m",
+                 "approach_speed_m_per_s"):
         _check_positive(f"controller.{name}", getattr(c, name))
     _check_positive("decision_period_s", config.decision_period_s)
     periods = {"decision_period_s": config.decision_period_s}

@@ -90,6 +90,35 @@ def test_approach_brings_the_grasp_centre_over_the_object(config):
     assert abs(box_top_in_P - expected) < 0.003
 
 
+def _palm_above_landing_after_approach(config, seconds):
+    """How far the palm face is above its landing height (m), and the grasp centre from over
+    the box's centre of mass, after `seconds` of `approach` from the far corner of the
+    evaluation's start ranges (3 cm across on x and y, 2 cm higher than the middle)."""
+    e = config.evaluation
+    config.scene.palm_start_from_top_m = [e.palm_start_from_top_m[0] + e.palm_across_m,
+                                          e.palm_start_from_top_m[1] + e.palm_across_m,
+                                          e.palm_start_from_top_m[2] + e.palm_height_m]
+    grasp = make_grasp_diagram(config)
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
+    simulator.AdvanceTo(seconds)
+    state = grasp.diagram.GetOutputPort("state").Eval(context)
+    landed_z = 0.05 + hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m
+    return state[2] - landed_z, np.linalg.norm(state[:2] - hand.P_PG[:2])
+
+
+def test_one_half_second_approach_lands_from_the_far_corner_of_the_starts(config):
+    # The learner alone decides every 0.5 s: one `approach` brings the palm onto the top
+    # (4.2 cm across and 4.4 cm down at 0.24 m/s, with the servo's lag).
+    height, across = _palm_above_landing_after_approach(config, 0.5)
+    assert abs(height) < 0.004 and across < 0.004
+    # At the other palm moves' speed (0.12 m/s, the paper's form) it is still in mid-air.
+    config.controller.approach_speed_m_per_s = config.controller.palm_speed_m_per_s
+    height, _ = _palm_above_landing_after_approach(config, 0.5)
+    assert height > 0.015
+
+
 def test_action_input_must_name_a_basis_action(config):
     grasp = make_grasp_diagram(config)
     simulator = Simulator(grasp.diagram)

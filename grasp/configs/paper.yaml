@@ -2,6 +2,8 @@
 # iteration of depth 2, the nearest stored state alone, the paper's reward weights and state
 # scales, at the plant's time step. `grasp train --config grasp/configs/paper.yaml` (or
 # `grasp demo --config ...`) measures the paper's form beside the shipped defaults.
+controller:
+  approach_speed_m_per_s: 0.12  # as fast as the other palm moves
 reward:
   wp: 0.1
 learner:
