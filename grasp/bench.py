@@ -31,25 +31,26 @@ from grasp.qfunction import QFunction
 from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
                            spread_contacts)
 from grasp.atomic import write_atomically
-from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence, run_sequence
+from grasp.simulate import SCRIPTED_GRASP, decision_times, parse_action_sequence, run_sequence
 
 PAPER_FRAMES_PER_S = 250.0  # the paper's simulator, on average
 
 
-def _run_steps(simulator, steps):
-    start = time.perf_counter()
-    for _ in play(simulator, steps):
-        pass
-    return time.perf_counter() - start, simulator.get_context().get_time()
-
-
 def time_full_diagram(config, source, steps):
+    """Times the steps on the full diagram, reading the reward at every decision as an
+    episode does (the grasp quality and the reward are what a decision costs)."""
     grasp = make_grasp_diagram(config, source)
     simulator = Simulator(grasp.diagram)
     simulator.Initialize()
-    wall, sim_time = _run_steps(simulator, steps)
-    return wall, sim_time, grasp.diagram.GetOutputPort("object_state").Eval(
-        simulator.get_context())
+    reward = grasp.diagram.GetOutputPort("reward")
+    decisions = decision_times(0.0, sum(duration for _, duration in steps),
+                               config.decision_period_s)
+    start = time.perf_counter()
+    for _ in play(simulator, steps, decisions):
+        reward.Eval(simulator.get_context())
+    wall = time.perf_counter() - start
+    context = simulator.get_context()
+    return wall, context.get_time(), grasp.diagram.GetOutputPort("object_state").Eval(context)
 
 
 def record_commands(config, source, steps):

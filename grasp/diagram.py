@@ -22,7 +22,6 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from grasp import actions, hand
 from grasp.contacts import combined_friction
@@ -32,7 +31,7 @@ from grasp.objects import (ObjectSource, add_package, collision_box_corners,
                            make_rigid_hydroelastic, prepare_user_object, resolve_object,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
-from grasp.reward import TERM_NAMES, RewardSystem, make_effort_integrator
+from grasp.reward import RewardSystem, make_effort_integrator
 from grasp.state import GraspStateObserver
 
 
@@ -51,7 +50,6 @@ class GraspDiagram:
     quality: GraspQualitySystem
     reward: RewardSystem
     object_length_m: float  # the torque scale L of the grasp quality
-    reward_logger: object = None  # rows: Rp, Rc, Rq, Rv, Re, R, epsilon at every decision
     visualizer: object = None
     meshcat: Meshcat = None
 
@@ -105,16 +103,6 @@ class GraspDiagram:
                                       CoulombFriction(mu_object, mu_object))
             self.scene_graph.AssignRole(scene_graph_context, self.plant.get_source_id(),
                                         geometry, properties, RoleAssign.kReplace)
-
-    def clear_reward_log(self, context: Context):
-        """Empties the decision log: it lives in the simulator's context and would otherwise
-        grow by a row per decision across every episode run in that context."""
-        self.reward_logger.FindMutableLog(context).Clear()
-
-    def reward_log(self, context: Context):
-        """(times, rows) of the decisions so far; rows are Rp, Rc, Rq, Rv, Re, R, epsilon."""
-        log = self.reward_logger.FindLog(context)
-        return log.sample_times().copy(), log.data().T.copy()
 
 
 def _posture_positions(config: GraspConfig, name: str) -> dict:
@@ -222,7 +210,6 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
     commander = _add_hand_control(builder, config, scene)
     signals = _add_grasp_signals(builder, config, scene)
     _export_ports(builder, scene, commander, signals, learner)
-    reward_logger = _add_reward_log(builder, config, signals)
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(
@@ -236,7 +223,7 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                         object_instance=object_body.model_instance(), object_body=object_body,
                         object_source=object_source, object_corners_B=scene.object_corners_B,
                         commander=commander, quality=signals.quality, reward=signals.reward,
-                        object_length_m=signals.length_m, reward_logger=reward_logger,
+                        object_length_m=signals.length_m,
                         visualizer=visualizer, meshcat=meshcat)
 
 
@@ -342,19 +329,6 @@ def _export_ports(builder, scene: Scene, commander, signals: _Signals, learner):
                          "object_state")
     for name in ("desired_state", "feedforward", "active_action"):
         builder.ExportOutput(commander.GetOutputPort(name), name)
-
-
-def _add_reward_log(builder, config: GraspConfig, signals: _Signals):
-    """The reward terms, the total and epsilon, logged in C++ at every decision."""
-    decision_signals = builder.AddSystem(Multiplexer([len(TERM_NAMES), 1, 1]))
-    builder.Connect(signals.reward.GetOutputPort("reward_terms"),
-                    decision_signals.get_input_port(0))
-    builder.Connect(signals.reward.GetOutputPort("reward"), decision_signals.get_input_port(1))
-    builder.Connect(signals.quality.GetOutputPort("epsilon"), decision_signals.get_input_port(2))
-    reward_logger = LogVectorOutput(decision_signals.get_output_port(), builder,
-                                    config.decision_period_s)
-    reward_logger.set_name("reward_log")
-    return reward_logger
 
 
 def _set_gains(plant, config: GraspConfig, joints, actuators):

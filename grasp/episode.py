@@ -145,12 +145,11 @@ class DecisionLoop:
         return self.simulator.get_mutable_context()
 
     def begin(self, start, drive=None):
-        """Sets the simulator to `start` (a context at t = 0) with no applied forces, the
-        action 0 and an empty reward log, and initializes it. `drive(grasp, context)` makes
-        the moving condition's TableDrive from the live context (`TableDrive.for_condition`)."""
+        """Sets the simulator to `start` (a context at t = 0) with no applied forces and the
+        action 0, and initializes it. `drive(grasp, context)` makes the moving condition's
+        TableDrive from the live context (`TableDrive.for_condition`)."""
         live = self.context
         live.SetTimeStateAndParametersFrom(start)
-        self.grasp.clear_reward_log(live)
         self._forces.FixValue(live, [])
         self.drive = drive(self.grasp, live) if drive is not None else None
         if self._action is not None:

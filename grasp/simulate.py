@@ -143,13 +143,34 @@ def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None
     if recorder is not None:
         recorder.start()
     start = time.perf_counter()
-    times = sample_grid(result.steps, sample_period_s, context.get_time())
-    for index, name, _ in play(simulator, result.steps, times):
-        result.samples.append(probe.sample(context, index, name))
+    t0 = context.get_time()
+    probe_times = sample_grid(result.steps, sample_period_s, t0)
+    decisions = decision_times(t0, t0 + sum(d for _, d in result.steps),
+                               grasp.config.decision_period_s)
+    # The probe's own times are kept as they are; a decision not among them is added.
+    times = sorted(probe_times + [t for t in decisions
+                                  if min((abs(t - s) for s in probe_times), default=1.0) > 1e-9])
+    probed = set(probe_times)
+    reward_times, reward_rows = [], []
+    outputs = grasp.diagram.GetOutputPort
+    for index, name, t in play(simulator, result.steps, times):
+        if t in probed:
+            result.samples.append(probe.sample(context, index, name))
+        if min(abs(t - d) for d in decisions) <= 1e-9:
+            reward_times.append(t)
+            reward_rows.append(np.concatenate([outputs(port).Eval(context) for port in
+                                               ("reward_terms", "reward", "epsilon")]))
     result.wall_time_s = time.perf_counter() - start
     result.plant_steps = int(round(context.get_time() / grasp.config.plant.time_step))
-    result.reward_times, result.reward_rows = grasp.reward_log(context)
+    result.reward_times = np.array(reward_times)
+    result.reward_rows = np.array(reward_rows).reshape(-1, len(TERM_NAMES) + 2)
     return result
+
+
+def decision_times(t0, t_end, period_s):
+    """The decisions' times after t0 up to t_end: t0 + k·period_s, k = 1, 2, ..."""
+    count = int(np.floor((t_end - t0) / period_s + 1e-9))
+    return [t0 + k * period_s for k in range(1, count + 1)]
 
 
 def held_grasp_summary(result):

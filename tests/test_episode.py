@@ -91,3 +91,20 @@ def test_an_evaluation_trial_and_the_environment_step_alike(config):
         observation, *_ = env.step(action)
         observations.append(observation)
     np.testing.assert_array_equal(np.array(observations), np.array(policy.states))
+
+
+def test_a_sequence_reads_the_reward_at_each_decision_and_probes_on_its_own_grid(box_diagram):
+    from grasp.reward import reward_total
+    from grasp.simulate import decision_times, run_sequence
+
+    assert decision_times(0.0, 0.35, 0.1) == pytest.approx([0.1, 0.2, 0.3])
+    assert decision_times(1.0, 1.3, 0.1) == pytest.approx([1.1, 1.2, 1.3])
+    # Probed every 0.03 s, which 0.1 s is not a multiple of: the decisions come in between.
+    result = run_sequence(box_diagram, [("approach", 0.25), ("close", 0.1)], 0.03)
+    assert [s.time_s for s in result.samples] == pytest.approx(
+        sample_grid([("approach", 0.25), ("close", 0.1)], 0.03), abs=1e-12)
+    assert result.reward_times == pytest.approx([0.1, 0.2, 0.3], abs=1e-12)
+    terms, total = result.reward_rows[:, :5], result.reward_rows[:, 5]
+    weights = box_diagram.config.reward
+    assert total == pytest.approx([reward_total(t, weights) for t in terms])
+    assert np.all(terms[:2, 0] > 0)  # Rp: the approach brings the grasp centre nearer

@@ -119,13 +119,11 @@ def test_a_run_killed_with_sigkill_resumes_with_its_log_intact(tmp_path):
     np.testing.assert_array_equal(a.values, b.values)
 
 
-def test_nothing_in_the_simulator_grows_from_episode_to_episode():
-    # The decision log lives in the simulator's context, which every episode reuses.
+def test_nothing_in_the_learner_grows_from_episode_to_episode():
+    # The learner's decision record lives in the world every episode reuses.
     config = small_config()
     world = training.TrainingWorld(config)
     q = training.make_qfunction(config)
     for episode in range(3):
         result = world.run_episode(q, episode, episode, 0, training=False)
-        times, rows = world.grasp.reward_log(world.simulator.get_context())
-        assert len(rows) == len(result.decisions) + 1  # this episode's decisions, no more
-    assert len(world.learner.decisions) == len(result.decisions)
+        assert len(world.learner.decisions) == len(result.decisions)  # this episode's alone
