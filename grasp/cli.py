@@ -243,14 +243,21 @@ def _standard(result) -> str:
     return f", standard shake {rate:.0%} (95% {low:.0%}–{high:.0%})"
 
 
-def _say_decision_period(policy, config):
-    """A policy decides at the rate it was trained at; say so where the config differs."""
+def _say_how_it_acts(policy, config):
+    """A policy decides at the rate, and approaches at the speed, it was trained with; say so
+    where the config differs."""
     from grasp.evaluation import config_for_policy
 
-    period = config_for_policy(config, policy).decision_period_s
+    acting = config_for_policy(config, policy)
+    period = acting.decision_period_s
     if period != config.decision_period_s:
         print(f"note: {policy.name} decides every {period:g} s, as it was trained (the "
               f"config's decision_period_s is {config.decision_period_s:g} s)")
+    speed, configured = (acting.controller.approach_speed_m_per_s,
+                         config.controller.approach_speed_m_per_s)
+    if speed != configured:
+        print(f"note: {policy.name} approaches at {speed:g} m/s, as it was trained (the "
+              f"config's controller.approach_speed_m_per_s is {configured:g} m/s)")
 
 
 def _eval(args):
@@ -262,7 +269,7 @@ def _eval(args):
     if args.objects:
         config = _apply_parallel(args, load_config(args.config))
         policy = make_policy(args.policy, config)
-        _say_decision_period(policy, config)
+        _say_how_it_acts(policy, config)
         return _eval_objects(args, config, policy)
     if args.out or args.force:
         raise UsageError("--out and --force go with --objects; one object's results go to "
@@ -274,7 +281,7 @@ def _eval(args):
         config.scene.object = args.object
     source = _object_of(config, "--object" if args.object is not None else None)
     policy = make_policy(args.policy, config)
-    _say_decision_period(policy, config)
+    _say_how_it_acts(policy, config)
     result = evaluate(config, source, policy, args.trials, args.seed, args.condition,
                       workers=args.workers)
     print(f"{source.name} {args.condition}, {policy.name}: lift "
@@ -308,7 +315,7 @@ def _demo(args):
 
 def _merge(args):
     from grasp.actions import ACTION_NAMES
-    from grasp.evaluation import trained_decision_period
+    from grasp.evaluation import trained_acting
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
@@ -325,12 +332,17 @@ def _merge(args):
         union = QFunction.union(tables, names=args.policies)
     except ValueError as e:
         raise PolicyFileError(f"cannot merge: {e}") from None
-    # The union decides at its first run's period: runs that decided at others cannot join.
-    periods = [trained_decision_period(t) for t in tables]
-    for name, period in zip(args.policies[1:], periods[1:]):
-        if period != periods[0]:
-            raise PolicyFileError(f"cannot merge: {name}: it decides every {period} s, "
-                                  f"{args.policies[0]} every {periods[0]} s")
+    # The union acts as its first run did: runs that decided at another period, or
+    # approached at another speed, cannot join.
+    acting = [trained_acting(t) for t in tables]
+    (period, speed), first = acting[0], args.policies[0]
+    for name, (other_period, other_speed) in zip(args.policies[1:], acting[1:]):
+        if other_period != period:
+            raise PolicyFileError(f"cannot merge: {name}: it decides every {other_period} s, "
+                                  f"{first} every {period} s")
+        if other_speed != speed:
+            raise PolicyFileError(f"cannot merge: {name}: it approaches at {other_speed} m/s, "
+                                  f"{first} at {speed} m/s")
     union.save(out)
     sizes = " + ".join(str(len(t)) for t in tables)
     print(f"wrote {out}: {len(union)} states ({sizes}) from {len(tables)} policies")

@@ -79,10 +79,8 @@ class ControllerConfig:
     # Beyond this horizontal distance from the object the approach moves at a safe height.
     approach_align_tolerance_m: float = 0.01
     approach_safe_height_m: float = 0.03
-    # The approach's own speed, twice the other palm moves': from anywhere in the evaluation's
-    # start ranges it lands within about half a second, so one decision of the learner alone
-    # (every 0.5 s) brings the palm onto the top instead of leaving it in mid-air.
-    approach_speed_m_per_s: float = 0.24
+    # The approach's own speed (the learner alone's: `demo.alone_approach_speed_m_per_s`).
+    approach_speed_m_per_s: float = 0.12
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -278,6 +276,11 @@ class DemoConfig:
     # decisions from the start instead of twenty (README, "What learning buys").
     alone_decision_period_s: float = 0.5
     alone_episodes: int = 1000
+    # Its `approach` moves at this speed (0: `controller.approach_speed_m_per_s`): at 0.24 m/s
+    # one 0.5 s decision lands the palm from anywhere in the evaluation's starts, where at
+    # 0.12 m/s it leaves the palm in mid-air and the next decision may close there. A policy
+    # file acts with the approach it was trained with (grasp.evaluation.config_for_policy).
+    alone_approach_speed_m_per_s: float = 0.24
 
 
 @dataclass
@@ -357,6 +360,10 @@ def validate(config: GraspConfig) -> GraspConfig:
                  "approach_speed_m_per_s"):
         _check_positive(f"controller.{name}", getattr(c, name))
     _check_positive("decision_period_s", config.decision_period_s)
+    speed = config.demo.alone_approach_speed_m_per_s
+    if not (math.isfinite(speed) and speed >= 0):
+        raise ConfigError(f"demo.alone_approach_speed_m_per_s must be a number >= 0 (0: "
+                          f"controller.approach_speed_m_per_s), got {speed!r}")
     periods = {"decision_period_s": config.decision_period_s}
     if config.demo.alone_decision_period_s != 0:  # 0: the learner alone decides as above
         periods["demo.alone_decision_period_s"] = config.demo.alone_decision_period_s

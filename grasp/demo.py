@@ -5,7 +5,8 @@ Steps, all into DIR (default reports/demo):
    (grasp.training.train): DIR/policy.npz, DIR/episodes.jsonl, DIR/config.yaml,
    DIR/validation.jsonl (the frozen policy on a validation set at every checkpoint);
 2. training with no strategy rules at all, the paper's learner alone, deciding every
-   `demo.alone_decision_period_s` for `demo.alone_episodes`: DIR/policy_alone.npz,
+   `demo.alone_decision_period_s` for `demo.alone_episodes`, approaching at
+   `demo.alone_approach_speed_m_per_s`: DIR/policy_alone.npz,
    DIR/episodes_alone.jsonl, DIR/config_alone.yaml, DIR/validation_alone.jsonl;
 3. the ablation: `learned` (rules and training), `learned-alone`, `rules` (the strategies
    alone, untrained), `scripted` and `random`, each on every object and condition of `demo`,
@@ -81,7 +82,8 @@ def run_files(out_dir) -> list:
 
 def alone_config(config):
     """The learner alone: no strategy rules, deciding every `demo.alone_decision_period_s`
-    for `demo.alone_episodes` (with as many validation checkpoints as the run with rules).
+    for `demo.alone_episodes` (with as many validation checkpoints as the run with rules),
+    approaching at `demo.alone_approach_speed_m_per_s`.
     `reach` is there to let the rules speak beyond what was learned; with no rules, the
     learned values are read at any distance."""
     alone = copy.deepcopy(config)
@@ -90,6 +92,8 @@ def alone_config(config):
     L.reach = math.inf
     if demo.alone_decision_period_s > 0:
         alone.decision_period_s = demo.alone_decision_period_s
+    if demo.alone_approach_speed_m_per_s > 0:
+        alone.controller.approach_speed_m_per_s = demo.alone_approach_speed_m_per_s
     if demo.alone_episodes > 0:
         checkpoints = max(1, config.learner.episodes // config.learner.checkpoint_every)
         L.episodes = demo.alone_episodes
@@ -267,7 +271,8 @@ def demo_judge(config, condition) -> JudgeSettings:
 def describe_training(config):
     L = config.learner
     return (f"value iteration depth {L.value_iteration_depth} from {len(L.initiation_set)} "
-            f"starts, then {L.episodes} episodes, deciding every {config.decision_period_s:g} s")
+            f"starts, then {L.episodes} episodes, deciding every {config.decision_period_s:g} s, "
+            f"approaching at {config.controller.approach_speed_m_per_s:g} m/s")
 
 
 def eval_path(out_dir, policy, name, condition):

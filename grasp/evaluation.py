@@ -223,40 +223,53 @@ class KeepsItsGrasp:
 
 
 class GreedyPolicy(KeepsItsGrasp):
-    """A frozen Q-function: the greedy action at the nearest stored state. It decides as often
-    as it did in training (`decision_period_s`, from the config its file keeps; None when the
-    file keeps none: every period of the evaluation's config)."""
+    """A frozen Q-function: the greedy action at the nearest stored state. It acts as it did
+    in training: as often (`decision_period_s`) and with the same approach
+    (`approach_speed_m_per_s`), both from the config its file keeps; None when the file keeps
+    none: as the evaluation's config says."""
 
     def __init__(self, q, name="learned"):
         super().__init__()
         self.q, self.name = q, name
-        self.decision_period_s = trained_decision_period(q)
+        self.decision_period_s, self.approach_speed_m_per_s = trained_acting(q)
 
     def choose(self, state) -> int:
         return self.q.greedy(state)
 
 
+def trained_acting(q):
+    """(decision period, approach speed) a Q-function was trained with, or (None, None) when
+    it keeps no config."""
+    text = q.metadata.get("config_yaml")
+    return _acting_in(text) if text else (None, None)
+
+
 def trained_decision_period(q):
     """The decision period a Q-function was trained with, or None when it keeps no config."""
-    text = q.metadata.get("config_yaml")
-    return _decision_period_in(text) if text else None
+    return trained_acting(q)[0]
 
 
 @functools.lru_cache(maxsize=8)
-def _decision_period_in(config_yaml):
+def _acting_in(config_yaml):
     # Parsed once per config text: training's validation makes a policy for every trial.
     from grasp.config import config_from_yaml
 
-    return config_from_yaml(config_yaml).decision_period_s
+    config = config_from_yaml(config_yaml)
+    return config.decision_period_s, config.controller.approach_speed_m_per_s
 
 
 def config_for_policy(config, policy):
-    """`config` with the policy's own decision period, where it has one: a policy acts at
-    the rate it learned at, whatever the evaluation's config says."""
+    """`config` with the policy's own decision period and approach speed, where it has them:
+    a policy acts as it learned to, whatever the evaluation's config says."""
     period = getattr(policy, "decision_period_s", None)
-    if period is None or period == config.decision_period_s:
-        return config
-    return dataclasses.replace(config, decision_period_s=period)
+    speed = getattr(policy, "approach_speed_m_per_s", None)
+    acting = config
+    if period is not None and period != config.decision_period_s:
+        acting = dataclasses.replace(acting, decision_period_s=period)
+    if speed is not None and speed != config.controller.approach_speed_m_per_s:
+        acting = dataclasses.replace(acting, controller=dataclasses.replace(
+            config.controller, approach_speed_m_per_s=speed))
+    return acting
 
 
 BASELINES = ("scripted", "random", "rules")
@@ -442,7 +455,8 @@ class EvaluationWorld:
 
         source, policy, trial, draw, seed, condition, judge = job
         config = config_for_policy(self.config, policy)
-        key = (source, config.decision_period_s)  # the diagram decides at the policy's rate
+        # The diagram decides at the policy's rate and approaches at its speed.
+        key = (source, config.decision_period_s, config.controller.approach_speed_m_per_s)
         if key not in self.diagrams:
             grasp = make_grasp_diagram(config, source_on_this_machine(source))
             self.diagrams[key] = (grasp, Simulator(grasp.diagram))
@@ -556,7 +570,7 @@ def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
             if len(records[b]) == batch.trials:
                 yield summarize(records[b], batch.source.name, batch.policy.name,
                                 batch.condition, batch.seed, ranges,
-                                config_for_policy(config, batch.policy).decision_period_s)
+                                config_for_policy(config, batch.policy))
 
 
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
@@ -624,7 +638,9 @@ def summary_table(results) -> str:
     return "\n".join(lines)
 
 
-def summarize(records, object_name, policy_name, condition, seed, ranges, decision_period_s):
+def summarize(records, object_name, policy_name, condition, seed, ranges, acting):
+    """The evaluation's figures and its trials; `acting`: the config the policy acted with
+    (its decision period and approach speed are recorded)."""
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
@@ -650,4 +666,6 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, decisi
             "standard_shake_ci95": list(wilson_interval(sum(judged), len(judged)))
             if judged else None,
             "failed_simulations": sum(1 for r in records if r.get("error")),
-            "decision_period_s": decision_period_s, "ranges": ranges_out, "per_trial": records}
+            "decision_period_s": acting.decision_period_s,
+            "approach_speed_m_per_s": acting.controller.approach_speed_m_per_s,
+            "ranges": ranges_out, "per_trial": records}

@@ -485,8 +485,7 @@ def _validate(config, q, pool, path, done, progress) -> float:
     draws = validation_draws(config)
     jobs = [(q, k, draw, trial_seed(L.validation_seed, k)) for k, draw in enumerate(draws)]
     result = summarize(list(pool.map("validation_job", jobs)), config.scene.object, "validation",
-                       "static", L.validation_seed, config.evaluation,
-                       config.decision_period_s)
+                       "static", L.validation_seed, config.evaluation, config)
     line = {"episodes": done.episodes, "training_wall_s": round(done.wall_s, 2),
             "trials": result["trials"], "seed": L.validation_seed,
             "lift_success_rate": result["lift_success_rate"],

@@ -108,12 +108,14 @@ def _palm_above_landing_after_approach(config, seconds):
     return state[2] - landed_z, np.linalg.norm(state[:2] - hand.P_PG[:2])
 
 
-def test_one_half_second_approach_lands_from_the_far_corner_of_the_starts(config):
-    # The learner alone decides every 0.5 s: one `approach` brings the palm onto the top
-    # (4.2 cm across and 4.4 cm down at 0.24 m/s, with the servo's lag).
+def test_the_learner_alones_approach_lands_in_one_decision_from_the_far_corner(config):
+    # The learner alone decides every 0.5 s and approaches at 0.24 m/s: one `approach` brings
+    # the palm onto the top (4.2 cm across, then down, with the servo's lag).
+    assert config.demo.alone_decision_period_s == 0.5
+    config.controller.approach_speed_m_per_s = config.demo.alone_approach_speed_m_per_s
     height, across = _palm_above_landing_after_approach(config, 0.5)
     assert abs(height) < 0.004 and across < 0.004
-    # At the other palm moves' speed (0.12 m/s, the paper's form) it is still in mid-air.
+    # At the controller's own speed (the other palm moves', 0.12 m/s) it is still up there.
     config.controller.approach_speed_m_per_s = config.controller.palm_speed_m_per_s
     height, _ = _palm_above_landing_after_approach(config, 0.5)
     assert height > 0.015

@@ -123,6 +123,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("demo: {alone_decision_period_s: 0.01}\n",
      "demo.alone_decision_period_s must be at least controller.control_period_s (0.02)"),
     ("demo: {alone_episodes: -5}\n", "demo.alone_episodes must be at least 0"),
+    ("demo: {alone_approach_speed_m_per_s: -0.2}\n",
+     "demo.alone_approach_speed_m_per_s must be a number >= 0"),
     # The validation set is never the test's draws.
     ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
      "learner.validation_seed must differ from demo.seed"),
@@ -231,12 +233,13 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
-    def table(path, position, kernel_width=1.5, decision_period_s=None):
+    def table(path, position, kernel_width=1.5, decision_period_s=None, approach=None):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1.0, neighbours=16,
                       kernel_width=kernel_width)
         if decision_period_s is not None:
             config = load_config()
             config.decision_period_s = decision_period_s
+            config.controller.approach_speed_m_per_s = approach or 0.12
             q.metadata["config_yaml"] = config_to_yaml(config)
         state = np.zeros(29)
         state[0] = position
@@ -262,6 +265,10 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
                           ([str(table(tmp_path / "slow.npz", 0.0, decision_period_s=0.5)),
                             str(table(tmp_path / "fast.npz", 1.0, decision_period_s=0.1))],
                            "fast.npz: it decides every 0.1 s, "),
+                          ([str(table(tmp_path / "slow.npz", 0.0, decision_period_s=0.5)),
+                            str(table(tmp_path / "quick.npz", 1.0, decision_period_s=0.5,
+                                      approach=0.24))],
+                           "quick.npz: it approaches at 0.24 m/s, "),
                           ([str(a), str(tmp_path / "missing.npz")], "no such policy file"),
                           ([str(a), str(other)], "is one of the policies merged")):
         code, _, err = run_cli(["merge", "--out", str(other), *args], capsys)

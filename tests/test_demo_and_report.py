@@ -367,13 +367,17 @@ def test_the_learner_alone_decides_at_its_own_period_for_its_own_episodes():
     config = load_config()
     config.learner.episodes, config.learner.checkpoint_every = 300, 60
     config.demo.alone_decision_period_s, config.demo.alone_episodes = 0.5, 1000
+    config.demo.alone_approach_speed_m_per_s = 0.24
     alone = alone_config(config)
     assert alone.decision_period_s == 0.5 and alone.learner.episodes == 1000
+    assert alone.controller.approach_speed_m_per_s == 0.24
     assert alone.learner.strategies == [] and alone.learner.reach == float("inf")
     # As many validation checkpoints as the run with rules: 300 / 60 = 5, so every 200.
     assert alone.learner.checkpoint_every == 200
     assert config.decision_period_s == 0.1 and config.learner.episodes == 300  # untouched
+    assert config.controller.approach_speed_m_per_s == 0.12
     config.demo.alone_decision_period_s, config.demo.alone_episodes = 0.0, 0  # the paper's form
+    config.demo.alone_approach_speed_m_per_s = 0.0
     paper = alone_config(config)
-    assert (paper.decision_period_s, paper.learner.episodes, paper.learner.checkpoint_every) \
-        == (0.1, 300, 60)
+    assert (paper.decision_period_s, paper.learner.episodes, paper.learner.checkpoint_every,
+            paper.controller.approach_speed_m_per_s) == (0.1, 300, 60, 0.12)

@@ -329,6 +329,7 @@ class _TimedPolicy:
     def __init__(self, inner):
         self.inner, self.name = inner, inner.name
         self.decision_period_s = inner.decision_period_s
+        self.approach_speed_m_per_s = inner.approach_speed_m_per_s
 
     def reset(self, seed):
         self.inner.reset(seed)
@@ -338,19 +339,21 @@ class _TimedPolicy:
         return self.inner.act(time_s, state, grasped)
 
 
-def test_a_policy_decides_at_the_period_it_was_trained_at(tmp_path, capsys):
+def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_trained_at(
+        tmp_path, capsys):
     import json
 
     from grasp.actions import ACTION_NAMES
     from grasp.cli import main
     from grasp.config import config_to_yaml
-    from grasp.evaluation import evaluate, make_policy
+    from grasp.evaluation import config_for_policy, evaluate, make_policy
     from grasp.objects import resolve_object
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
     trained = load_config()
     trained.decision_period_s = 0.5
+    trained.controller.approach_speed_m_per_s = 0.24
     q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1e6)
     q.add(np.zeros(29))
     q.values[0, ACTION_NAMES.index("approach")] = 1.0
@@ -362,15 +365,18 @@ def test_a_policy_decides_at_the_period_it_was_trained_at(tmp_path, capsys):
     config = load_config()  # decides every 0.1 s
     config.evaluation.episode_time_s = 2.0
     config.evaluation.standard_shake_time_s = 0.0
-    for name, period, times in (("slow", 0.5, [0.0, 0.5, 1.0, 1.5]),
-                                ("plain", 0.1, [round(0.1 * k, 9) for k in range(20)])):
+    for name, period, speed, times in (
+            ("slow", 0.5, 0.24, [0.0, 0.5, 1.0, 1.5]),
+            ("plain", 0.1, 0.12, [round(0.1 * k, 9) for k in range(20)])):
         policy = make_policy(str(tmp_path / f"{name}.npz"), config)
+        assert config_for_policy(config, policy).controller.approach_speed_m_per_s == speed
         _TimedPolicy.asked = []
         result = evaluate(config, resolve_object("box"), _TimedPolicy(policy), 1, 3, workers=1,
                           out=lambda _: None)
-        assert result["decision_period_s"] == period
+        assert (result["decision_period_s"], result["approach_speed_m_per_s"]) == (period, speed)
         assert _TimedPolicy.asked == times
-    assert config.decision_period_s == 0.1  # the caller's config is left as it was
+    # The caller's config is left as it was.
+    assert (config.decision_period_s, config.controller.approach_speed_m_per_s) == (0.1, 0.12)
 
     # The command line says so, and the record keeps it.
     (tmp_path / "short.yaml").write_text(
@@ -378,6 +384,10 @@ def test_a_policy_decides_at_the_period_it_was_trained_at(tmp_path, capsys):
     out = tmp_path / "slow.json"
     assert main(["eval", "--policy", str(tmp_path / "slow.npz"), "--config",
                  str(tmp_path / "short.yaml"), "--trials", "1", "--json", str(out)]) == 0
+    said = capsys.readouterr().out
     assert "decides every 0.5 s, as it was trained (the config's decision_period_s is 0.1 s)" \
-        in capsys.readouterr().out
-    assert json.loads(out.read_text())["decision_period_s"] == 0.5
+        in said
+    assert "approaches at 0.24 m/s, as it was trained (the config's " \
+        "controller.approach_speed_m_per_s is 0.12 m/s)" in said
+    record = json.loads(out.read_text())
+    assert (record["decision_period_s"], record["approach_speed_m_per_s"]) == (0.5, 0.24)

@@ -16,7 +16,7 @@ controller:
   approach_clearance_m: 0.004
   approach_align_tolerance_m: 0.01
   approach_safe_height_m: 0.03
-  approach_speed_m_per_s: 0.24  # twice palm_speed: lands within a 0.5 s decision
+  approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
   # Finger postures that the finger actions drive toward. A posture names only the joints it
   # moves; the others keep their targets.
   postures:

@@ -2,8 +2,6 @@
 # iteration of depth 2, the nearest stored state alone, the paper's reward weights and state
 # scales, at the plant's time step. `grasp train --config grasp/configs/paper.yaml` (or
 # `grasp demo --config ...`) measures the paper's form beside the shipped defaults.
-controller:
-  approach_speed_m_per_s: 0.12  # as fast as the other palm moves
 reward:
   wp: 0.1
 learner:
@@ -22,6 +20,8 @@ learner:
   scale_angle_rad: 0.3
   scale_joint_rad: 0.2
 demo:
-  # The learner alone decides every decision_period_s (0.1 s) and trains learner.episodes.
+  # The learner alone decides every decision_period_s (0.1 s), trains learner.episodes and
+  # approaches at controller.approach_speed_m_per_s.
   alone_decision_period_s: 0.0
   alone_episodes: 0
+  alone_approach_speed_m_per_s: 0.0
