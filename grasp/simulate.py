@@ -156,7 +156,7 @@ def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None
     for index, name, t in play(simulator, result.steps, times):
         if t in probed:
             result.samples.append(probe.sample(context, index, name))
-        if min(abs(t - d) for d in decisions) <= 1e-9:
+        if min((abs(t - d) for d in decisions), default=1.0) <= 1e-9:
             reward_times.append(t)
             reward_rows.append(np.concatenate([outputs(port).Eval(context) for port in
                                                ("reward_terms", "reward", "epsilon")]))

@@ -108,3 +108,6 @@ def test_a_sequence_reads_the_reward_at_each_decision_and_probes_on_its_own_grid
     weights = box_diagram.config.reward
     assert total == pytest.approx([reward_total(t, weights) for t in terms])
     assert np.all(terms[:2, 0] > 0)  # Rp: the approach brings the grasp centre nearer
+    # Shorter than a decision: probed, and no reward row.
+    short = run_sequence(box_diagram, [("approach", 0.05)], 0.02)
+    assert len(short.samples) == 3 and short.reward_rows.shape == (0, 7)
