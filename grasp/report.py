@@ -651,8 +651,8 @@ off, the same push along each axis as six separate 2 s trials; under 5 cm and 15
 (run at rest only). Intervals are
 Wilson 95% intervals. Policies, all on the same draws: <i>learned</i> is the frozen greedy
 policy trained on the box with the strategy rules; <i>learned-alone</i> training with no rules
-at all (the paper's learner alone, deciding as often as the line above says, and judged at
-that rate); <i>rules</i> the strategy rules alone, untrained;
+at all (the paper's learner alone, deciding as often as the line above says and approaching
+at its own speed, <code>demo.alone_approach_speed_m_per_s</code>, and judged so); <i>rules</i> the strategy rules alone, untrained;
 <i>scripted</i> approaches the object (it knows where it is), closes and holds, never turning
 the wrist; <i>random</i> picks a basis action uniformly at every decision.</p>
 {_results_table(evaluations, summary.get('targets', {}))}
