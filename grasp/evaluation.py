@@ -244,11 +244,6 @@ def trained_acting(q):
     return _acting_in(text) if text else (None, None)
 
 
-def trained_decision_period(q):
-    """The decision period a Q-function was trained with, or None when it keeps no config."""
-    return trained_acting(q)[0]
-
-
 @functools.lru_cache(maxsize=8)
 def _acting_in(config_yaml):
     # Parsed once per config text: training's validation makes a policy for every trial.

@@ -147,16 +147,22 @@ def run_sequence(grasp: GraspDiagram, steps, sample_period_s=0.02, recorder=None
     probe_times = sample_grid(result.steps, sample_period_s, t0)
     decisions = decision_times(t0, t0 + sum(d for _, d in result.steps),
                                grasp.config.decision_period_s)
-    # The probe's own times are kept as they are; a decision not among them is added.
-    times = sorted(probe_times + [t for t in decisions
-                                  if min((abs(t - s) for s in probe_times), default=1.0) > 1e-9])
-    probed = set(probe_times)
+    # Where to stop, and whether the probe samples and the reward is read there: the probe's
+    # own times kept as they are, a decision within 1e-9 of one read at it.
+    stops = {t: [True, False] for t in probe_times}
+    for d in decisions:
+        near = min(probe_times, key=lambda s: abs(s - d), default=None)
+        if near is not None and abs(near - d) <= 1e-9:
+            stops[near][1] = True
+        else:
+            stops[d] = [False, True]
     reward_times, reward_rows = [], []
     outputs = grasp.diagram.GetOutputPort
-    for index, name, t in play(simulator, result.steps, times):
-        if t in probed:
+    for index, name, t in play(simulator, result.steps, sorted(stops)):
+        probed, decided = stops[t]
+        if probed:
             result.samples.append(probe.sample(context, index, name))
-        if min((abs(t - d) for d in decisions), default=1.0) <= 1e-9:
+        if decided:
             reward_times.append(t)
             reward_rows.append(np.concatenate([outputs(port).Eval(context) for port in
                                                ("reward_terms", "reward", "epsilon")]))
