@@ -4,7 +4,7 @@
 exported ports, by name:
 - input `action`: the index of the basis action that drives the hand (see actions.ACTION_NAMES);
 - input `external_forces` (optional): forces applied to bodies, such as the judge's pushes;
-- output `state`: the 29-D state in the palm frame (state.STATE_NAMES);
+- output `state`: the state in the palm frame (state.STATE_NAMES);
 - outputs `contact_results`, `joint_torques` (the actuation actually applied to the hand's 24
   actuators, PD included, N or N·m), `hand_state`, `object_state`, `desired_state`,
   `feedforward`, `active_action`;
@@ -258,7 +258,7 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
 
 @dataclass
 class _Signals:
-    """The systems that read the scene: the 29-D state, grasp quality, effort and reward."""
+    """The systems that read the scene: the state, grasp quality, effort and reward."""
 
     observer: GraspStateObserver
     quality: GraspQualitySystem
@@ -271,7 +271,8 @@ def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
     plant, object_body = scene.plant, scene.object_body
     hand_state = plant.get_state_output_port(scene.hand_instance)
     object_state = plant.get_state_output_port(object_body.model_instance())
-    observer = builder.AddSystem(GraspStateObserver(object_body.default_com()))
+    observer = builder.AddSystem(GraspStateObserver(object_body.default_com(),
+                                                    scene.object_corners_B))
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
 

@@ -1,7 +1,9 @@
 """The Q-function: a nearest-neighbour approximator of Q(s, a), grown incrementally.
 
 States are compared after dividing each dimension by its scale (metres, m/s, radians: set in
-config), so that one unit of scaled distance means the same thing in every dimension. A state
+config), so that one unit of scaled distance means the same thing in every dimension; a
+dimension of infinite scale is kept with the state (the strategy rules read it) but not
+compared. A state
 farther than the novelty threshold h from its nearest stored state is added; otherwise that
 neighbour stands for it (it is aliased) and its values are the ones read and updated.
 
@@ -39,8 +41,13 @@ class QFunction:
         self.state_names = tuple(state_names)
         self.action_names = tuple(action_names)
         self.scales = np.asarray(scales, dtype=float)
-        if self.scales.shape != (len(self.state_names),) or np.any(self.scales <= 0):
-            raise ValueError(f"scales must be {len(self.state_names)} positive numbers")
+        if (self.scales.shape != (len(self.state_names),) or np.any(self.scales <= 0)
+                or np.isnan(self.scales).any()):
+            raise ValueError(f"scales must be {len(self.state_names)} positive numbers "
+                             "(infinite: not compared)")
+        compared = np.isfinite(self.scales)
+        # The dimensions compared, as indices; None when all are (no copy at each look-up).
+        self._compared = None if compared.all() else np.flatnonzero(compared)
         if not novelty_threshold > 0:
             raise ValueError(f"novelty threshold must be positive, got {novelty_threshold}")
         self.novelty_threshold = float(novelty_threshold)
@@ -62,7 +69,7 @@ class QFunction:
         self.rebuild_every = int(rebuild_every)
         self.metadata = dict(metadata or {})
         n, a = len(self.state_names), len(self.action_names)
-        self._scaled = np.zeros((0, n))
+        self._scaled = np.zeros((0, int(compared.sum())))
         self._states = np.zeros((0, n))
         self._values = np.zeros((0, a))
         self._visits = np.zeros((0, a), dtype=np.int64)
@@ -108,7 +115,9 @@ class QFunction:
             raise ValueError(f"state must have {len(self.scales)} values, got {state.shape}")
         if not np.isfinite(state).all():
             raise ValueError("state contains NaN or infinite values")
-        return state / self.scales
+        if self._compared is None:
+            return state / self.scales
+        return state[self._compared] / self.scales[self._compared]
 
     def nearest(self, state):
         """(index, scaled distance) of the nearest stored state; (-1, inf) when empty."""
@@ -374,7 +383,8 @@ class QFunction:
         """Writes arrays and metadata to one .npz file, through a temporary file and a rename."""
         metadata = {
             "format_version": FORMAT_VERSION, "state_names": list(self.state_names),
-            "action_names": list(self.action_names), "scales": self.scales.tolist(),
+            "action_names": list(self.action_names),
+            "scales": [s if np.isfinite(s) else None for s in self.scales.tolist()],
             "novelty_threshold": self.novelty_threshold, "initial_value": self.initial_value,
             "reach": self.reach if np.isfinite(self.reach) else None,
             "neighbours": self.neighbours, "kernel_width": self.kernel_width,
@@ -412,9 +422,17 @@ class QFunction:
         for expected, key in ((expect_state_names, "state_names"),
                               (expect_action_names, "action_names")):
             if expected is not None and tuple(metadata[key]) != tuple(expected):
+                missing = [n for n in expected if n not in metadata[key]]
+                extra = [n for n in metadata[key] if n not in expected]
+                what = "; ".join(part for part in (
+                    f"it lacks {', '.join(missing)}" if missing else "",
+                    f"this build has no {', '.join(extra)}" if extra else "") if part)
                 raise PolicyFileError(f"{path}: its {key} ({len(metadata[key])}) differ from "
-                                      f"this build's ({len(expected)})")
-        q = cls(metadata["state_names"], metadata["action_names"], metadata["scales"],
+                                      f"this build's ({len(expected)})"
+                                      f"{': ' + what if what else ''}; train it again with "
+                                      "this build")
+        scales = [np.inf if s is None else s for s in metadata["scales"]]
+        q = cls(metadata["state_names"], metadata["action_names"], scales,
                 metadata["novelty_threshold"], initial_value=metadata["initial_value"],
                 reach=np.inf if metadata.get("reach") is None else metadata["reach"],
                 neighbours=metadata.get("neighbours", 1),

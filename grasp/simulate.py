@@ -117,7 +117,8 @@ class GraspProbe:
     def sample(self, context, step, action):
         hand_state = self._hand_port.Eval(context)
         object_state = self._object_port.Eval(context)
-        state = grasp_state(hand_state, object_state, self._p_com)
+        state = grasp_state(hand_state, object_state, self._p_com,
+                            self.grasp.object_corners_B)
         touching = self.contacts(context)
         on_object = [c for c in touching if c.other == self.object_name]
         on_table = [c for c in touching if c.other == "table"]

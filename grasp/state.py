@@ -1,4 +1,4 @@
-"""The paper's 29-D state, in the palm frame P (see grasp/hand.py for P).
+"""The paper's 29-D state and one more variable, in the palm frame P (see grasp/hand.py).
 
 Order (STATE_NAMES): the object's centre of mass p_PO (3, m) and its velocity relative to the
 palm, expressed in P (3, m/s); the object's orientation as roll-pitch-yaw angles (3, rad) in the
@@ -7,7 +7,13 @@ reads roll = pitch = 0 whatever the wrist does, and yaw_HO is its turn relative 
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
-angle f_<digit> of each digit (5, rad).
+angle f_<digit> of each digit (5, rad). Then one variable the paper does not have:
+gap_PO_z (m), how far the object's nearest point lies from the palm along the palm's normal
+(P's z, pointing out of the palm face): the palm's height above the object's top when it is
+above it, from the bounding boxes of the object's collision geometry. p_PO_z alone cannot tell
+"the palm has landed on the top" on objects of different heights (a rule written for the 10 cm
+box never fires above a 11 cm can); the strategy rules read gap_PO_z for that, and the
+nearest-neighbour look-up reads it only when `learner.scale_gap_m` asks it to.
 """
 
 import numpy as np
@@ -21,11 +27,12 @@ STATE_NAMES = (
     ("p_PO_x", "p_PO_y", "p_PO_z", "v_PO_x", "v_PO_y", "v_PO_z", "roll_HO", "pitch_HO", "yaw_HO")
     + tuple(f"q_{d}_{k}" for d in hand.DIGITS for k in (1, 2, 3))
     + tuple(f"f_{d}" for d in hand.DIGITS)
+    + ("gap_PO_z",)
 )
 STATE_SIZE = len(STATE_NAMES)
 # A free body's state as the plant outputs it: quaternion, position, angular and linear velocity.
 FREE_BODY_STATE_SIZE = 13
-assert STATE_SIZE == 29
+assert STATE_SIZE == 30
 
 _JOINT_INDEX = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 _FLEXION = np.array([_JOINT_INDEX[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)])
@@ -43,8 +50,10 @@ def object_motion(object_state, p_BoBcm_B):
     return R_WO, x[4:7] + p_BoBcm_W, x[10:13] + np.cross(x[7:10], p_BoBcm_W)
 
 
-def grasp_state(hand_state, object_state, p_BoBcm_B) -> np.ndarray:
-    """The 29-D state from the hand's (q, v) and the object's (q, v) as the plant orders them."""
+def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
+    """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
+    orders them; `corners_B` are the corners of the object's collision bounding boxes in its
+    body frame."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
@@ -55,26 +64,30 @@ def grasp_state(hand_state, object_state, p_BoBcm_B) -> np.ndarray:
     v_WP = v[:3]
     w_WP = np.array([0.0, 0.0, v[3]])
     v_rel_W = v_WO - (v_WP + np.cross(w_WP, p_WO - p_WP))
+    corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
+    gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
         RollPitchYaw(RotationMatrix.MakeZRotation(-q[3]) @ R_WO).vector(),
         q[_FLEXION],
         q[_ABDUCTION],
+        [gap],
     ])
 
 
 class GraspStateObserver(LeafSystem):
-    """Outputs `state`, the 29-D state, from `hand_state` and `object_state`.
+    """Outputs `state` (STATE_NAMES) from `hand_state` and `object_state`.
 
     Its output is computed only when something evaluates it (the learner, at its decision rate),
     never at every plant step.
     """
 
-    def __init__(self, p_BoBcm_B):
+    def __init__(self, p_BoBcm_B, corners_B):
         super().__init__()
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
+        self._corners_B = np.asarray(corners_B, dtype=float)
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N)
         self._object_port = self.DeclareVectorInputPort(name="object_state",
                                                           size=FREE_BODY_STATE_SIZE)
@@ -82,4 +95,5 @@ class GraspStateObserver(LeafSystem):
 
     def _calc(self, context, output):
         output.SetFromVector(grasp_state(self._hand_port.Eval(context),
-                                         self._object_port.Eval(context), self._p_BoBcm_B))
+                                         self._object_port.Eval(context), self._p_BoBcm_B,
+                                         self._corners_B))

@@ -43,10 +43,12 @@ from grasp.workers import WorkerDied, open_pool
 
 
 def state_scales(learner_config) -> np.ndarray:
-    """Per-dimension scales of the 29-D state, from the config's units."""
+    """Per-dimension scales of the state (STATE_NAMES), from the config's units; infinite for
+    a variable the look-up does not read."""
     L = learner_config
     return np.array([L.scale_position_m] * 3 + [L.scale_velocity_m_per_s] * 3
-                    + [L.scale_angle_rad] * 3 + [L.scale_joint_rad] * 20)
+                    + [L.scale_angle_rad] * 3 + [L.scale_joint_rad] * 20
+                    + [L.scale_gap_m if L.scale_gap_m > 0 else np.inf])
 
 
 def make_qfunction(config: GraspConfig) -> QFunction:

@@ -1,4 +1,4 @@
-"""Basis actions move the hand their way; the 29-D state matches poses set by hand."""
+"""Basis actions move the hand their way; the state matches poses set by hand."""
 
 import numpy as np
 import pytest
@@ -182,7 +182,7 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
     np.testing.assert_allclose(state[3:6], [-0.2, 0.1, -0.3], atol=1e-12)
     np.testing.assert_allclose(state[6:9], [0.2, -0.1, 0.3], atol=1e-9)
     np.testing.assert_allclose(state[9:24], np.linspace(0.1, 1.5, 15), atol=1e-12)
-    np.testing.assert_allclose(state[24:], [0.5, -0.1, 0.0, 0.1, 0.2], atol=1e-12)
+    np.testing.assert_allclose(state[24:29], [0.5, -0.1, 0.0, 0.1, 0.2], atol=1e-12)
     assert names["q_thumb_1"] == pytest.approx(0.1) and names["f_thumb"] == pytest.approx(0.5)
     # Upright and turned 1 rad in the world, with the hand turned 90°: yaw_HO = 1 − π/2, and a
     # hair of tilt either way leaves roll near 0 (in P itself it would jump between ±π).
@@ -191,6 +191,18 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
         plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WO, p_WBo))
         state = grasp.diagram.GetOutputPort("state").Eval(context)
         np.testing.assert_allclose(state[6:9], [tilt, 0.0, 1.0 - np.pi / 2], atol=1e-9)
+    # gap_PO_z, the palm's height above the object's top: the box is 6 x 6 x 10 cm about its
+    # centre of mass; 8 cm below the palm, upright its top is 5 cm above the centre (gap 3
+    # cm, at any yaw), on its side 3 cm (gap 5 cm).
+    for R_WO, gap in ((RotationMatrix.MakeZRotation(1.0), 0.03),
+                      (RotationMatrix.MakeZRotation(0.4) @ RotationMatrix.MakeXRotation(np.pi / 2),
+                       0.05)):
+        p_WO = np.array([0.12, 0.23, 0.3 - 0.08])
+        plant.SetFreeBodyPose(pc, grasp.object_body,
+                              RigidTransform(R_WO, p_WO - R_WO.multiply(p_BoBcm)))
+        state = grasp.diagram.GetOutputPort("state").Eval(context)
+        assert names.keys() == set(STATE_NAMES) and STATE_NAMES[29] == "gap_PO_z"
+        assert state[2] == pytest.approx(0.08) and state[29] == pytest.approx(gap, abs=1e-9)
 
 
 @pytest.mark.parametrize("wrist", [0.0, -0.7, 0.7, 2.5])

@@ -187,9 +187,9 @@ def _policy_variants(tmp_path):
 
     from grasp.actions import ACTION_NAMES
     from grasp.qfunction import QFunction
-    from grasp.state import STATE_NAMES
-    good = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1.0)
-    good.add(np.zeros(29))
+    from grasp.state import STATE_NAMES, STATE_SIZE
+    good = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
+    good.add(np.zeros(STATE_SIZE))
     good.save(tmp_path / "good.npz")
     data = (tmp_path / "good.npz").read_bytes()
     (tmp_path / "truncated.npz").write_bytes(data[:len(data) // 2])
@@ -199,7 +199,7 @@ def _policy_variants(tmp_path):
                                              + data[middle + 64:])
     QFunction(STATE_NAMES[:28], ACTION_NAMES, np.full(28, 0.1), 1.0).save(
         tmp_path / "28_states.npz")
-    QFunction(STATE_NAMES, ACTION_NAMES[:14], np.full(29, 0.1), 1.0).save(
+    QFunction(STATE_NAMES, ACTION_NAMES[:14], np.full(STATE_SIZE, 0.1), 1.0).save(
         tmp_path / "14_actions.npz")
     with np.load(tmp_path / "good.npz") as arrays:
         arrays = dict(arrays)
@@ -213,7 +213,7 @@ def _policy_variants(tmp_path):
     ("truncated.npz", "not a readable policy file"),
     ("corrupted.npz", "not a readable policy file"),
     ("version_2.npz", "policy format version 2, expected 1"),
-    ("28_states.npz", "its state_names (28) differ from this build's (29)"),
+    ("28_states.npz", "its state_names (28) differ from this build's (30): it lacks"),
     ("14_actions.npz", "its action_names (14) differ from this build's (15)"),
     ("missing.npz", "no such policy file"),
 ])
@@ -231,17 +231,17 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
                                                                                   capsys):
     from grasp.actions import ACTION_NAMES
     from grasp.qfunction import QFunction
-    from grasp.state import STATE_NAMES
+    from grasp.state import STATE_NAMES, STATE_SIZE
 
     def table(path, position, kernel_width=1.5, decision_period_s=None, approach=None):
-        q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1.0, neighbours=16,
+        q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0, neighbours=16,
                       kernel_width=kernel_width)
         if decision_period_s is not None:
             config = load_config()
             config.decision_period_s = decision_period_s
             config.controller.approach_speed_m_per_s = approach or 0.12
             q.metadata["config_yaml"] = config_to_yaml(config)
-        state = np.zeros(29)
+        state = np.zeros(STATE_SIZE)
         state[0] = position
         q.update(q.add(state), 2, 5.0, 1.0)
         q.save(path)

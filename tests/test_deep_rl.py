@@ -15,6 +15,7 @@ pytest.importorskip("stable_baselines3")  # the test extra installs it: CI runs 
 from grasp.deep_rl import DeepRLPolicy  # noqa: E402
 from grasp.evaluation import make_policy  # noqa: E402
 from grasp.qfunction import PolicyFileError  # noqa: E402
+from grasp.state import STATE_SIZE  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,7 @@ def test_a_tiny_dqn_run_saves_a_model_in_sb3s_format(dqn_run):
     info = json.loads((run / "sb3.json").read_text())
     assert info["algo"] == "dqn" and info["steps"] >= 240 and info["environments"] == 2
     model = DQN.load(run / "model.zip", device="cpu")
-    assert model.action_space.n == 15 and model.observation_space.shape == (29,)
+    assert model.action_space.n == 15 and model.observation_space.shape == (30,)
     lines = (run / "monitor.csv").read_text().splitlines()
     assert lines[1].split(",") == ["r", "l", "t", "end"]
     episodes = [line.split(",") for line in lines[2:]]
@@ -71,7 +72,7 @@ def test_the_policy_acts_the_same_after_travelling_to_a_worker(dqn_run):
     policy = make_policy(str(dqn_run / "run" / "model.zip"))
     travelled = pickle.loads(pickle.dumps(policy))
     rng = np.random.default_rng(0)
-    states = rng.normal(size=(20, 29)) * 0.05
+    states = rng.normal(size=(20, STATE_SIZE)) * 0.05
     chosen = [policy.choose(s) for s in states]
     assert chosen == [travelled.choose(s) for s in states]
     assert all(0 <= a < 15 for a in chosen)
@@ -111,5 +112,5 @@ def test_ppo_learns_in_whole_rollouts_that_fit_the_budget(tmp_path):
     info = train_sb3(config, tmp_path / "ppo", "ppo", 48, workers=1, seed=1,
                      progress=lambda line: None)
     assert info["algo"] == "ppo" and info["steps"] == 48
-    assert make_policy(str(tmp_path / "ppo" / "model.zip")).choose(np.zeros(29) + 0.01) in \
+    assert make_policy(str(tmp_path / "ppo" / "model.zip")).choose(np.zeros(STATE_SIZE) + 0.01) in \
         range(15)

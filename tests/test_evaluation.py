@@ -148,9 +148,9 @@ def test_eval_takes_a_policy_file_and_an_sdf_path(tmp_path, capsys):
     from grasp.actions import ACTION_NAMES
     from grasp.cli import main
     from grasp.qfunction import QFunction
-    from grasp.state import STATE_NAMES
-    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1e6)
-    q.add(np.zeros(29))
+    from grasp.state import STATE_NAMES, STATE_SIZE
+    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1e6)
+    q.add(np.zeros(STATE_SIZE))
     q.values[0, ACTION_NAMES.index("approach")] = 1.0
     q.save(tmp_path / "policy.npz")
     ball = tmp_path / "ball.sdf"
@@ -349,13 +349,13 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
     from grasp.evaluation import config_for_policy, evaluate, make_policy
     from grasp.objects import resolve_object
     from grasp.qfunction import QFunction
-    from grasp.state import STATE_NAMES
+    from grasp.state import STATE_NAMES, STATE_SIZE
 
     trained = load_config()
     trained.decision_period_s = 0.5
     trained.controller.approach_speed_m_per_s = 0.24
-    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.1), 1e6)
-    q.add(np.zeros(29))
+    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1e6)
+    q.add(np.zeros(STATE_SIZE))
     q.values[0, ACTION_NAMES.index("approach")] = 1.0
     q.metadata["config_yaml"] = config_to_yaml(trained)
     q.save(tmp_path / "slow.npz")

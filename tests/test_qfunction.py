@@ -5,9 +5,10 @@ import pytest
 
 from grasp.actions import ACTION_NAMES
 from grasp.qfunction import PolicyFileError, QFunction
-from grasp.state import STATE_NAMES
+from grasp.state import STATE_NAMES, STATE_SIZE
+from grasp.strategy import parse_rule
 
-SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20)
+SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20 + [0.01])
 
 
 def make_q(h=1.0, **kwargs):
@@ -28,7 +29,7 @@ def test_nearest_is_exact_while_the_set_grows():
     for s in states:
         q.add(s)
     scaled = states / SCALES
-    for query in trajectory_states(rng, 100) + rng.normal(size=(100, 29)) * SCALES:
+    for query in trajectory_states(rng, 100) + rng.normal(size=(100, STATE_SIZE)) * SCALES:
         index, distance = q.nearest(query)
         brute = np.linalg.norm(scaled - query / SCALES, axis=1)
         assert index == int(np.argmin(brute))
@@ -62,7 +63,7 @@ def test_reads_within_reach_equal_a_search_of_every_state():
         # Near stored states (a quarter near those not yet in the tree), 0.5 to 3 units off.
         picks = rng.integers(0, 570, size=60)
         picks[:15] = rng.integers(550, 570, size=15)
-        queries = states[picks] + rng.normal(size=(60, 29)) * SCALES * \
+        queries = states[picks] + rng.normal(size=(60, STATE_SIZE)) * SCALES * \
             rng.choice([0.1, 0.3, 0.6], size=(60, 1))
         within = [np.sum(np.sort(np.linalg.norm(q.states / SCALES - x / SCALES, axis=1))
                          [:neighbours] <= reach) for x in queries]
@@ -85,19 +86,19 @@ def test_reads_within_reach_equal_a_search_of_every_state():
                 assert np.allclose(q.q(query), expected)
     # A state exactly at the reach is read; one just beyond it is not.
     q = make_q(h=0.5, neighbours=4, reach=2.0)
-    at_reach, beyond = np.zeros(29), np.zeros(29)
+    at_reach, beyond = np.zeros(STATE_SIZE), np.zeros(STATE_SIZE)
     at_reach[0], beyond[1] = 0.02, 0.0201  # 2 and 2.01 scale units from the origin
     i, j = q.add(at_reach), q.add(beyond)
     q._rebuild()  # both in the tree
     q.update(i, 0, 10.0, 1.0)
     q.update(j, 0, 4.0, 1.0)
-    assert q.q(np.zeros(29))[0] == pytest.approx(10.0)
-    assert q.tries(i, np.zeros(29))[0] == pytest.approx(np.exp(-2.0))
+    assert q.q(np.zeros(STATE_SIZE))[0] == pytest.approx(10.0)
+    assert q.tries(i, np.zeros(STATE_SIZE))[0] == pytest.approx(np.exp(-2.0))
 
 
 def test_novel_states_are_added_and_near_ones_are_aliased():
     q = make_q(h=1.0)
-    s0 = np.zeros(29)
+    s0 = np.zeros(STATE_SIZE)
     assert q.index_for(s0) == (0, True)
     near = s0.copy()
     near[0] = 0.005  # half a scale unit away
@@ -111,13 +112,13 @@ def test_novel_states_are_added_and_near_ones_are_aliased():
 
 def test_updates_move_the_value_toward_the_target_and_pick_the_greedy_action():
     q = make_q()
-    i, _ = q.index_for(np.zeros(29))
+    i, _ = q.index_for(np.zeros(STATE_SIZE))
     close = ACTION_NAMES.index("close")
     change = q.update(i, close, target=10.0, learning_rate=0.5)
     assert change == 5.0 and q.values[i, close] == 5.0 and q.visits[i, close] == 1
-    assert q.greedy(np.zeros(29)) == close
+    assert q.greedy(np.zeros(STATE_SIZE)) == close
     # A new state nearby starts from its neighbour's values.
-    j, added = q.index_for(np.full(29, 0.5))
+    j, added = q.index_for(np.full(STATE_SIZE, 0.5))
     assert added and q.values[j, close] == 5.0
 
 
@@ -142,7 +143,7 @@ def test_save_and_load_round_trip(tmp_path):
 
 def test_bad_policy_files_say_what_is_wrong(tmp_path):
     q = make_q()
-    q.index_for(np.zeros(29))
+    q.index_for(np.zeros(STATE_SIZE))
     good = tmp_path / "policy.npz"
     q.save(good)
     truncated = tmp_path / "truncated.npz"
@@ -169,7 +170,7 @@ def test_bad_policy_files_say_what_is_wrong(tmp_path):
 
 def _one_state_table(position_m, value, tries, **kwargs):
     q = make_q(h=0.5, neighbours=2, kernel_width=1.0, **kwargs)
-    state = np.zeros(29)
+    state = np.zeros(STATE_SIZE)
     state[0] = position_m
     i = q.add(state)
     for _ in range(tries):
@@ -186,7 +187,7 @@ def test_a_union_of_runs_reads_their_evidence_as_one_table_holding_it_would(tmp_
                               "value_iteration_done": True}
     b.metadata["training"] = {"episodes_done": 200, "grasps": 80, "wall_s": 50.0,
                               "value_iteration_done": True}
-    between = np.zeros(29)
+    between = np.zeros(STATE_SIZE)
     between[0] = 0.01
     assert (a.learned(between)[0], b.learned(between)[0]) == (10.0, 4.0)
     union = QFunction.union([a, b])
@@ -219,21 +220,21 @@ def test_tables_that_read_differently_are_not_merged():
 
 def test_bad_states_are_refused():
     q = make_q()
-    with pytest.raises(ValueError, match="29 values"):
+    with pytest.raises(ValueError, match="30 values"):
         q.nearest(np.zeros(28))
     with pytest.raises(ValueError, match="NaN"):
-        q.index_for(np.full(29, np.nan))
+        q.index_for(np.full(STATE_SIZE, np.nan))
 
 
 def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_path):
     q = make_q(h=0.5, neighbours=2, kernel_width=1.0)
-    away = np.zeros(29)
+    away = np.zeros(STATE_SIZE)
     away[0] = 0.02  # p_PO_x: 2 scale units from the origin
-    a, b = q.add(np.zeros(29)), q.add(away)
+    a, b = q.add(np.zeros(STATE_SIZE)), q.add(away)
     q.update(a, 0, 10.0, 1.0)  # learned 10 at a, tried once
     q.update(b, 0, 4.0, 1.0)
     q.update(b, 0, 4.0, 1.0)  # learned 4 at b, tried twice
-    between = np.zeros(29)
+    between = np.zeros(STATE_SIZE)
     between[0] = 0.01  # 1 unit from each: equal kernels, so the tries weigh (10·1 + 4·2) / 3
     assert q.learned(between)[0] == pytest.approx(6.0)
     assert q.learned(between)[1] == 0.0  # tried nowhere: the initial value
@@ -244,18 +245,39 @@ def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_pat
     assert q.q(between)[0] == pytest.approx(6.0) and q.greedy(between) == 0
     # At a itself: kernels 1 and e^-2 (2 units at width 1).
     w = 2 * np.exp(-2.0)
-    assert q.learned(np.zeros(29))[0] == pytest.approx((10.0 + 4.0 * w) / (1.0 + w))
+    assert q.learned(np.zeros(STATE_SIZE))[0] == pytest.approx((10.0 + 4.0 * w) / (1.0 + w))
     q.save(tmp_path / "q.npz")
     loaded = QFunction.load(tmp_path / "q.npz")
     assert (loaded.neighbours, loaded.kernel_width) == (2, 1.0)
     assert loaded.learned(between)[0] == pytest.approx(6.0)
     # Within a reach of 1.5 units, a alone speaks for the origin.
     near_only = make_q(h=0.5, neighbours=2, reach=1.5)
-    i, j = near_only.add(np.zeros(29)), near_only.add(away)
+    i, j = near_only.add(np.zeros(STATE_SIZE)), near_only.add(away)
     near_only.update(i, 0, 10.0, 1.0)
     near_only.update(j, 0, 4.0, 1.0)
-    assert near_only.learned(np.zeros(29))[0] == pytest.approx(10.0)
-    assert near_only.q(np.zeros(29))[0] == pytest.approx(10.0)
-    assert make_q(neighbours=2).q(np.zeros(29))[0] == 0.0  # empty: the initial value
+    assert near_only.learned(np.zeros(STATE_SIZE))[0] == pytest.approx(10.0)
+    assert near_only.q(np.zeros(STATE_SIZE))[0] == pytest.approx(10.0)
+    assert make_q(neighbours=2).q(np.zeros(STATE_SIZE))[0] == 0.0  # empty: the initial value
     with pytest.raises(ValueError, match="neighbours must be at least 1"):
         make_q(neighbours=0)
+
+
+def test_a_variable_of_infinite_scale_is_kept_for_the_rules_but_never_compared(tmp_path):
+    scales = SCALES.copy()
+    scales[-1] = np.inf  # gap_PO_z, as the default config keeps it
+    q = QFunction(STATE_NAMES, ACTION_NAMES, scales, 1.0)
+    q.inject(parse_rule("gap_PO_z < 0.02", "close", 5.0))
+    low, high = np.zeros(STATE_SIZE), np.zeros(STATE_SIZE)
+    low[-1], high[-1] = 0.01, 0.5  # far apart in gap only
+    i, _ = q.index_for(low)
+    j, added = q.index_for(high)
+    assert not added and j == i  # the same state to the look-up: distance 0
+    assert q.nearest(high) == (i, 0.0)
+    close = ACTION_NAMES.index("close")
+    assert q.q(low)[close] == 5.0 and q.q(high)[close] == 0.0  # the rule reads the gap
+    q.save(tmp_path / "q.npz")
+    again = QFunction.load(tmp_path / "q.npz")
+    assert np.isinf(again.scales[-1]) and np.array_equal(again.scales[:-1], SCALES[:-1])
+    assert again.q(low)[close] == 5.0 and again.q(high)[close] == 0.0
+    with pytest.raises(ValueError, match="positive numbers"):
+        QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, np.nan), 1.0)

@@ -13,6 +13,7 @@ from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
 from grasp.qfunction import QFunction
 from grasp.reward import TERM_NAMES
+from grasp.state import STATE_SIZE
 from grasp.training import EpisodeResult, TrainingWorld, apply_episode, make_qfunction, train
 
 
@@ -91,7 +92,7 @@ def test_training_raises_the_greedy_return(tmp_path):
 def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
     config = without_strategies()
     q = make_qfunction(config)
-    low, high = np.zeros(29), np.zeros(29)
+    low, high = np.zeros(STATE_SIZE), np.zeros(STATE_SIZE)
     low[2], high[2] = 0.05, 0.10  # p_PO_z
     i, _ = q.index_for(low)
     j, _ = q.index_for(high)
@@ -108,7 +109,7 @@ def test_a_rule_is_judged_at_the_state_queried_not_at_its_stored_neighbour():
     config = without_strategies()
     config.learner.reach = 100.0  # the neighbour's values reach the query state
     q = make_qfunction(config)
-    stored = np.zeros(29)
+    stored = np.zeros(STATE_SIZE)
     stored[2] = 0.10  # p_PO_z
     i, _ = q.index_for(stored)
     q.assign(i, action_index("open"), 1.0)
@@ -124,7 +125,7 @@ def test_a_rule_is_judged_at_the_state_queried_not_at_its_stored_neighbour():
 
 def test_a_rule_steers_the_choice_but_does_not_leak_into_learned_values():
     q = make_qfunction(without_strategies())
-    before, after = np.zeros(29), np.zeros(29)
+    before, after = np.zeros(STATE_SIZE), np.zeros(STATE_SIZE)
     before[2], after[2] = 0.10, 0.05
     i, _ = q.index_for(before)
     j, _ = q.index_for(after)
@@ -147,7 +148,7 @@ def test_learned_values_reach_only_so_far_and_the_rules_speak_beyond(tmp_path):
     config = without_strategies()
     assert config.learner.reach == 2.0 and config.learner.novelty_threshold == 1.0
     q = make_qfunction(config)
-    stored = np.zeros(29)
+    stored = np.zeros(STATE_SIZE)
     stored[2] = 0.03  # p_PO_z, where the rule below holds
     i, _ = q.index_for(stored)
     q.assign(i, action_index("open"), 5.0)
@@ -211,7 +212,7 @@ def test_train_command_errors(tmp_path, capsys):
 def three_step_episode(q):
     """Three decisions at states 10 units apart (actions 0, 1, 2): rewards 1 and 2 on the way,
     8 at the end."""
-    states = [np.full(29, 0.0), np.full(29, 0.0), np.full(29, 0.0)]
+    states = [np.full(STATE_SIZE, 0.0), np.full(STATE_SIZE, 0.0), np.full(STATE_SIZE, 0.0)]
     for k, s in enumerate(states):
         s[0] = 0.1 * k  # p_PO_x, 1 cm a unit
         q.add(s)
@@ -232,8 +233,8 @@ def three_step_episode(q):
     (True, 0.5, [1.4375, 2.5, 4.0]),
 ])
 def test_episode_credit_against_worked_values(backward, decay, expected):
-    from grasp.state import STATE_NAMES
-    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(29, 0.01), 1.0)
+    from grasp.state import STATE_NAMES, STATE_SIZE
+    q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.01), 1.0)
     result = three_step_episode(q)
     apply_episode(q, result, LearningSettings(learning_rate=0.5, discount=0.5), backward, decay)
     assert [q.values[k, k] for k in range(3)] == pytest.approx(expected)

@@ -111,7 +111,9 @@ scene:
 learner:
   # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
-  # close once the palm has come to rest on it with the grasp centre over it, and keep closing;
+  # close once the palm has come to rest on it with the grasp centre over it (gap_PO_z, the
+  # palm's height above the object's top, under 2 cm: the approach lands at 1.65 cm; read as
+  # p_PO_z < 0.07 it held on the box, never on an 11 cm can), and keep closing;
   # a thin object (the palm at rest less than 5 cm above its centre of mass) is pinched
   # between thumb and index instead of wrapped (the banana: lift 70% wrapped, 100% pinched,
   # shake 35% and 50%; rules alone, 20 trials, seed 1).
@@ -124,7 +126,7 @@ learner:
     - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 30.0}
     - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 30.0}
     - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 20.0}
-    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.07 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
+    - {where: "abs(yaw_HO) <= 0.2 and gap_PO_z < 0.02 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
     - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
     - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05", prefer: pinch, by: 80.0}
