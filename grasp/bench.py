@@ -230,7 +230,7 @@ def bench_learner(out=print, episodes=32):
     shipped = load_config().learner  # the read a trained policy makes: its k nearest states
     for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
         # Real training states, then jittered copies of them.
-        jittered = jittered_copies(real, scales, size - len(real), rng)
+        jittered = jittered_copies(real, q.unit_steps, size - len(real), rng)
         tables = {"": QFunction(q.state_names, q.action_names, scales, 1e-9)}
         if label == "10k":
             tables["_shipped"] = QFunction(q.state_names, q.action_names, scales, 1e-9,
@@ -372,18 +372,19 @@ def bench_cluster_model(q, episode_s, out=print, sizes=(2_000, 10_000)):
     return report
 
 
-def jittered_copies(states, scales, count, rng):
+def jittered_copies(states, steps, count, rng):
     """`count` copies of stored states, each moved by a tenth of a scale unit at random: more
-    states with the shape of trajectories rather than of random noise."""
+    states with the shape of trajectories rather than of random noise (`steps`: a QFunction's
+    unit_steps)."""
     picks = rng.integers(len(states), size=max(0, count))
-    return states[picks] + 0.1 * scales * rng.normal(size=(len(picks), states.shape[1]))
+    return states[picks] + 0.1 * steps * rng.normal(size=(len(picks), states.shape[1]))
 
 
 def _table_like(q, size, seed=0):
     """A copy of q grown to `size` states with jittered copies of its own (as the query
     benchmark's tables are)."""
     table = copy.deepcopy(q)
-    for state in jittered_copies(q.states, q.scales, size - len(q),
+    for state in jittered_copies(q.states, q.unit_steps, size - len(q),
                                  np.random.default_rng(seed)):
         table.add(state)
     return table
@@ -422,7 +423,7 @@ def fill_like_training(q, states, rss_mb, decisions_per_episode=40, seed=0):
     when novel, SARSA update, the episode's decision record, cleared per episode); returns
     the peak resident memory at each tenth of the way, in MB."""
     rng = np.random.default_rng(seed)
-    scales, marks, decisions, previous = q.scales, [], [], None
+    scales, marks, decisions, previous = q.unit_steps, [], [], None
     # Trajectories: random walks in scaled units, one step above the novelty threshold, so
     # that every decision stores a state.
     position = rng.normal(size=len(scales)) * 20
@@ -458,8 +459,9 @@ def bench_memory(states=100_000, out=print):
     report = {"peak_rss_mb_100k" if states == 100_000 else f"peak_rss_mb_{states}":
               result["peak_mb"], "rss_baseline_mb": result["baseline_mb"],
               "rss_bytes_per_state": per_state,
-              # states and scaled states (29 each), values, visits, bonuses (15 each), a norm
-              "stored_state_bytes": (2 * 29 + 3 * 15 + 1) * 8,
+              # states (30), scaled states (the 29 the look-up compares by default), values,
+              # visits, bonuses (15 each), a norm
+              "stored_state_bytes": (30 + 29 + 3 * 15 + 1) * 8,
               "rss_marks_mb": result["marks"]}
     out(f"memory: {result['states']:,} states stored as in training: peak "
         f"{result['peak_mb']:.0f} MB (process at start {result['baseline_mb']:.0f} MB), "

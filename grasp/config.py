@@ -256,6 +256,10 @@ class EvaluationConfig:
     workers: int = 0
 
 
+# The policies `grasp demo` evaluates side by side, in its tables' order.
+DEMO_POLICIES = ("learned", "learned-alone", "rules", "scripted", "random")
+
+
 @dataclass
 class DemoConfig:
     """`grasp demo`: train on one object, then evaluate the frozen policy and the baselines."""
@@ -273,6 +277,12 @@ class DemoConfig:
     # names its objects (names or SDF paths); empty: every object of models/test_set.
     test_set: list[str] = field(default_factory=list)
     test_set_trials: int = 10
+    # The field's standard test (evaluation.standard_shake_time_s) runs at rest for these
+    # policies, the ones whose figure the results give beside the judge's; on the test set
+    # only if `test_set_standard_test` (its targets are the lift, the shake and the depth).
+    # Each costs more than the trial it follows (about 4 s of a core against 2.5).
+    standard_test_policies: list[str] = field(default_factory=lambda: ["learned", "scripted"])
+    test_set_standard_test: bool = False
     # The learner alone (`learned-alone`, no strategy rules) decides every
     # `alone_decision_period_s` (0: `decision_period_s`, the paper's form) and trains for
     # `alone_episodes` (0: `learner.episodes`). Decided every 0.5 s, `approach` and `close`
@@ -527,6 +537,10 @@ def _validate_demo(d: DemoConfig):
         raise ConfigError(f"demo.alone_episodes must be at least 0, got {d.alone_episodes}")
     if not d.objects:
         raise ConfigError("demo.objects is empty")
+    for policy in d.standard_test_policies:
+        if policy not in DEMO_POLICIES:
+            raise ConfigError(f"demo.standard_test_policies: unknown policy {policy!r}; "
+                              f"expected some of {', '.join(DEMO_POLICIES)}")
     for condition in d.conditions:
         if condition not in ("static", "moving"):
             raise ConfigError(f"demo.conditions: unknown condition {condition!r}; expected "

@@ -56,6 +56,14 @@ def algorithm_class(algo: str):
     return {"dqn": sb3.DQN, "ppo": sb3.PPO}[algo]
 
 
+def observation_scales(learner_config):
+    """The learner's state scales, with a variable its look-up leaves out (gap_PO_z by
+    default) on the position scale: the network reads every variable."""
+    from grasp.training import state_scales
+    scales = state_scales(learner_config)
+    return np.where(np.isfinite(scales), scales, learner_config.scale_position_m)
+
+
 class ScaledState(gym.ObservationWrapper):
     """The state divided by the learner's scales, as float32 (what the network reads)."""
 
@@ -74,12 +82,12 @@ def _environment_maker(config_yaml: str):
         import torch
 
         from grasp.env import GraspEnv
-        from grasp.training import at_training_step, state_scales
+        from grasp.training import at_training_step
 
         torch.set_num_threads(1)  # one core per environment process
         # Simulated as the paper's learner trains (learner.time_step_s), judged as it is.
         config = at_training_step(config_from_yaml(config_yaml))
-        return ScaledState(GraspEnv(config), state_scales(config.learner))
+        return ScaledState(GraspEnv(config), observation_scales(config.learner))
     return make
 
 
@@ -118,7 +126,6 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    from grasp.training import state_scales
     from grasp.workers import worker_count
 
     out = Path(out_dir)
@@ -157,7 +164,7 @@ def train_sb3(config: GraspConfig, out_dir, algo: str, steps: int, workers: int 
     run = {"algo": algo, "seed": seed, "environments": environments,
            "object": config.scene.object, "snapshot_every": snapshot_every,
            "state_names": list(STATE_NAMES), "action_names": list(ACTION_NAMES),
-           "state_scales": [float(s) for s in state_scales(config.learner)],
+           "state_scales": [float(s) for s in observation_scales(config.learner)],
            "sb3_version": sb3.__version__, "torch_version": torch.__version__}
     callbacks = [Report()]
     if snapshot_every:  # SB3 counts its save_freq in calls, one per step of all environments

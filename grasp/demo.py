@@ -33,7 +33,7 @@ import numpy as np
 
 from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
-from grasp.config import load_config
+from grasp.config import DEMO_POLICIES, load_config
 from grasp.evaluation import (Batch, GreedyPolicy, JudgeSettings, RandomPolicy,
                               ScriptedPolicy, config_for_policy, deepest_penetration_m,
                               evaluate_batches, evaluation_pool, judge_settings, rules_policy,
@@ -46,7 +46,6 @@ from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
 from grasp.significance import paired_comparison, pooled
 from grasp.training import RunFiles, run_files_in, train
 
-POLICIES = ("learned", "learned-alone", "rules", "scripted", "random")
 ALONE_FILES = RunFiles.named("alone")
 # Issue targets by policy and object/condition (lift, shake): printed beside the results,
 # never used to change them.
@@ -172,7 +171,7 @@ def run_demo(out_dir, config_path=None, quick=False, out=print, adjust=None):
                 "rules": rules_policy(config), "scripted": ScriptedPolicy(),
                 "random": RandomPolicy()}
 
-    out(f"[3/5] evaluating {', '.join(POLICIES)} on {', '.join(demo.objects)} "
+    out(f"[3/5] evaluating {', '.join(DEMO_POLICIES)} on {', '.join(demo.objects)} "
         f"({', '.join(demo.conditions)}), seed {demo.seed}")
     t0 = time.perf_counter()
     (out_dir / "eval").mkdir(parents=True, exist_ok=True)
@@ -231,12 +230,15 @@ def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
     (no worker waits at an evaluation's end): the results, written to out_dir/eval as each
     evaluation's last trial comes in."""
     runs = [(name, condition, policy_name) for name in demo.objects
-            for condition in demo.conditions for policy_name in POLICIES]
+            for condition in demo.conditions for policy_name in DEMO_POLICIES]
     ablation = [Batch(resolve_object(name), policies[policy_name],
                       trials_for(policy_name, condition, demo), demo.seed, condition,
-                      demo_judge(config, condition)) for name, condition, policy_name in runs]
+                      demo_judge(config, policy_name, condition))
+                for name, condition, policy_name in runs]
+    test_set_judge = (judge_settings(config.evaluation) if demo.test_set_standard_test
+                      else without_standard_test(config))
     tested = [(policy_name, Batch(source, policies[policy_name], demo.test_set_trials,
-                                  demo.seed))
+                                  demo.seed, judge=test_set_judge))
               for policy_name in ("learned", "scripted") for source in test_set]
     evaluations, test_set_results = [], []
     results = evaluate_batches(config, ablation + [b for _, b in tested], pool=pool)
@@ -261,11 +263,17 @@ def _evaluate_all(config, demo, policies, test_set, out_dir, pool, t0, out):
     return evaluations, test_set_results
 
 
-def demo_judge(config, condition) -> JudgeSettings:
-    """The standard test runs at rest only: it tests the grasp, which the moving condition
-    reaches another way, and it more than doubles a trial's time."""
-    judge = judge_settings(config.evaluation)
-    return judge if condition == "static" else dataclasses.replace(judge, standard_push_time_s=0.0)
+def demo_judge(config, policy_name, condition) -> JudgeSettings:
+    """The standard test runs at rest only (it tests the grasp, which the moving condition
+    reaches another way), for `demo.standard_test_policies`: it more than doubles a trial's
+    time."""
+    if condition == "static" and policy_name in config.demo.standard_test_policies:
+        return judge_settings(config.evaluation)
+    return without_standard_test(config)
+
+
+def without_standard_test(config) -> JudgeSettings:
+    return dataclasses.replace(judge_settings(config.evaluation), standard_push_time_s=0.0)
 
 
 def describe_training(config):
@@ -355,7 +363,7 @@ def time_policy_query(q, repeats=200):
         return 0.0
     generator = np.random.default_rng(0)
     states = q.states[generator.integers(0, len(q), repeats)]
-    states = states + generator.normal(0.0, 0.5, states.shape) * q.scales
+    states = states + generator.normal(0.0, 0.5, states.shape) * q.unit_steps
     start = time.perf_counter()
     for s in states:
         q.greedy(s)

@@ -48,7 +48,7 @@ def object_lost(learner_config, start_com, com):
 class Decision:
     """What one decision period ended with."""
 
-    state: np.ndarray  # the 29-D state (state.STATE_NAMES)
+    state: np.ndarray  # the state (state.STATE_NAMES)
     terms: np.ndarray  # the reward's terms (reward.TERM_NAMES), a copy
     reward: float
     epsilon: float
@@ -159,7 +159,7 @@ class DecisionLoop:
         self.decisions = 0
 
     def state(self) -> np.ndarray:
-        """The 29-D state now (a copy); ValueError when it is not finite."""
+        """The state now (a copy); ValueError when it is not finite."""
         live = self.context
         state = self._state.Eval(live).copy()
         if not np.all(np.isfinite(state)):

@@ -70,7 +70,7 @@ PUSH_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 
 
 
 def _object_in_palm(grasp, context):
-    """p_PO (the centre of mass) and R_PO, from the diagram's 29-D state."""
+    """p_PO (the centre of mass) and R_PO, from the diagram's state."""
     state = grasp.diagram.GetOutputPort("state").Eval(context)
     return state[:3].copy(), RollPitchYaw(state[6:9]).ToRotationMatrix()
 

@@ -1,6 +1,6 @@
 """The learner as a system in the diagram: one basis action per decision period.
 
-Inputs `state` (29-D) and `reward` (the step just ended); output `action`, held between
+Inputs `state` (state.STATE_NAMES) and `reward` (the step just ended); output `action`, held between
 decisions. Every decision it finds the stored state that stands for the current one (adding it
 when novel, in training), chooses an action (ε-greedy in training, greedy when frozen) and, in
 training, applies the SARSA update Q(s,a) += α (r + γ Q(s',a') − Q(s,a)) to the previous

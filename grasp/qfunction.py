@@ -108,6 +108,12 @@ class QFunction:
             new[:len(old)] = old
             setattr(self, name, new)
 
+    @property
+    def unit_steps(self):
+        """One scale unit in each variable, 0 in one the look-up does not compare: what moves
+        a state by a known scaled distance."""
+        return np.where(np.isfinite(self.scales), self.scales, 0.0)
+
     # --- look-ups ---------------------------------------------------------------------
     def scale(self, state):
         state = np.asarray(state, dtype=float)

@@ -209,7 +209,8 @@ def _results_table(evaluations, targets):
 
 
 def _standard_shake(evaluation):
-    """The standard test's rate, or a dash where it was not run (the moving condition)."""
+    """The standard test's rate, or a dash where it was not run (the moving condition, a
+    policy not in demo.standard_test_policies)."""
     rate = evaluation.get("standard_shake_success_rate")
     return "–" if rate is None else _percent(rate, evaluation["standard_shake_ci95"])
 

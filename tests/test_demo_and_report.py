@@ -69,9 +69,11 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     for e in summary["evaluations"]:
         on_moving = e["condition"] == "moving" and e["policy"] != "learned"
         assert e["trials"] == (1 if on_moving else 2)
-        # The standard test at rest only; a dash in the report where it did not run.
-        assert e["standard_shake_trials"] == (e["trials"] if e["condition"] == "static" else 0)
-        assert (e["standard_shake_success_rate"] is None) == (e["condition"] == "moving")
+        # The standard test at rest only, for the learned and the scripted policy (the
+        # default demo.standard_test_policies); a dash in the report where it did not run.
+        standard = e["condition"] == "static" and e["policy"] in ("learned", "scripted")
+        assert e["standard_shake_trials"] == (e["trials"] if standard else 0)
+        assert (e["standard_shake_success_rate"] is None) == (not standard)
         saved = json.loads((demo_dir / "eval" / f"{e['policy']}_box_{e['condition']}.json")
                            .read_text())
         assert len(saved["per_trial"]) == e["trials"]
@@ -91,6 +93,8 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     assert {(r["policy"], r["object"], r["trials"]) for r in summary["test_set"]} == {
         ("learned", "can", 1), ("scripted", "can", 1)}
     assert (demo_dir / "eval" / "test_set" / "learned_can.json").is_file()
+    # Its targets are the lift, the shake and the depth: no standard test (the default).
+    assert all(r["standard_shake_trials"] == 0 for r in summary["test_set"])
     assert "The test set: objects never trained on" in page and "<td>can</td>" in page
     for html_file in ("index.html", "box.html", "box_moving.html"):
         html_file = demo_dir / html_file
