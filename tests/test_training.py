@@ -101,7 +101,7 @@ def test_a_rule_changes_the_greedy_action_where_it_holds_and_nowhere_else():
     assert changed == 1
     assert q.greedy(low) == action_index("close") and q.greedy(high) == 0
     # States stored later in the region get it too, once.
-    k, added = q.index_for(np.concatenate([[0.0, 0.02, 0.055], np.zeros(26)]))
+    k, added = q.index_for(np.concatenate([[0.0, 0.02, 0.055], np.zeros(STATE_SIZE - 3)]))
     assert added and q.values[k, action_index("close")] == 2.0
 
 
