@@ -6,8 +6,8 @@ first (Stable-Baselines3 and the like).
 
 One step is one decision of the paper's learner: a basis action (`Discrete(15)`, named in
 `env.unwrapped.action_names`) held for `decision_period_s`. The observation is the state
-(`state_names`: the paper's 29 variables and gap_PO_z), the reward the diagram's `reward` port (its terms in
-`info["terms"]`). An episode ends (`terminated`) at a grasp that earns Rq, or with the object
+(`state_names`: the paper's 29 variables and gap_PO_z), the reward the diagram's `reward` port
+(its terms in `info["terms"]`). An episode ends (`terminated`) at a grasp that earns Rq, or with the object
 knocked away or fallen, as a training episode does; it is cut off (`truncated`) at
 `learner.episode_time_s`. `reset` draws the start as an evaluation trial does (palm offset, yaw,
 mass, friction; in the moving condition the object's approach) from the environment's seeded

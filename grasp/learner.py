@@ -1,10 +1,10 @@
 """The learner as a system in the diagram: one basis action per decision period.
 
-Inputs `state` (state.STATE_NAMES) and `reward` (the step just ended); output `action`, held between
-decisions. Every decision it finds the stored state that stands for the current one (adding it
-when novel, in training), chooses an action (ε-greedy in training, greedy when frozen) and, in
-training, applies the SARSA update Q(s,a) += α (r + γ Q(s',a') − Q(s,a)) to the previous
-decision's state and action. Nothing runs at plant steps.
+Inputs `state` (state.STATE_NAMES) and `reward` (the step just ended); output `action`, held
+between decisions. Every decision it finds the stored state that stands for the current one
+(adding it when novel, in training), chooses an action (ε-greedy in training, greedy when
+frozen) and, in training, applies the SARSA update Q(s,a) += α (r + γ Q(s',a') − Q(s,a)) to
+the previous decision's state and action. Nothing runs at plant steps.
 
 The Q-function is kept in the system, not in the context: it is what training accumulates
 across episodes (and across restored contexts, in value iteration), and a growing container in

@@ -3,9 +3,9 @@
 States are compared after dividing each dimension by its scale (metres, m/s, radians: set in
 config), so that one unit of scaled distance means the same thing in every dimension; a
 dimension of infinite scale is kept with the state (the strategy rules read it) but not
-compared. A state
-farther than the novelty threshold h from its nearest stored state is added; otherwise that
-neighbour stands for it (it is aliased) and its values are the ones read and updated.
+compared. A state farther than the novelty threshold h from its nearest stored state is added;
+otherwise that neighbour stands for it (it is aliased) and its values are the ones read and
+updated.
 
 Look-ups are exact: a k-d tree indexes the states stored at its last rebuild, and the few
 states added since are searched by brute force; the tree is rebuilt every `rebuild_every`

@@ -12,7 +12,7 @@ gap_PO_z (m), how far the object's nearest point lies from the palm along the pa
 (P's z, pointing out of the palm face): the palm's height above the object's top when it is
 above it, from the bounding boxes of the object's collision geometry. p_PO_z alone cannot tell
 "the palm has landed on the top" on objects of different heights (a rule written for the 10 cm
-box never fires above a 11 cm can); the strategy rules read gap_PO_z for that, and the
+box never fires above an 11 cm can); the strategy rules read gap_PO_z for that, and the
 nearest-neighbour look-up reads it only when `learner.scale_gap_m` asks it to.
 """
 
