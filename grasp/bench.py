@@ -459,9 +459,9 @@ def bench_memory(states=100_000, out=print):
     report = {"peak_rss_mb_100k" if states == 100_000 else f"peak_rss_mb_{states}":
               result["peak_mb"], "rss_baseline_mb": result["baseline_mb"],
               "rss_bytes_per_state": per_state,
-              # states (30), scaled states (the 29 the look-up compares by default), values,
+              # states (32), scaled states (the 29 the look-up compares by default), values,
               # visits, bonuses (15 each), a norm
-              "stored_state_bytes": (30 + 29 + 3 * 15 + 1) * 8,
+              "stored_state_bytes": (32 + 29 + 3 * 15 + 1) * 8,
               "rss_marks_mb": result["marks"]}
     out(f"memory: {result['states']:,} states stored as in training: peak "
         f"{result['peak_mb']:.0f} MB (process at start {result['baseline_mb']:.0f} MB), "

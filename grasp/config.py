@@ -187,10 +187,12 @@ class LearnerConfig:
     scale_velocity_m_per_s: float = 0.05
     scale_angle_rad: float = 0.3
     scale_joint_rad: float = 0.2
-    # gap_PO_z (the palm's height above the object's top) for the look-up: 0, not read (the
-    # paper's 29-D state: only the strategy rules read it); a length, read on that scale, so
-    # that with p_PO_z it tells a tall object's states from a short one's.
+    # gap_PO_z (the palm's height above the object's top) and e_PO_x, e_PO_y (the object's
+    # reach across the palm) for the look-up: 0, not compared (the paper's 29-D state: only the
+    # strategy rules read them); a length, compared on that scale, so that it tells one
+    # object's states from another's. Measured, neither helped (README, "What learning buys").
     scale_gap_m: float = 0.0
+    scale_extent_m: float = 0.0
     value_iteration_depth: int = 2
     episodes: int = 40
     episode_time_s: float = 4.0
@@ -459,9 +461,10 @@ def _validate_learner(config: GraspConfig):
                  "scale_angle_rad", "scale_joint_rad", "episode_time_s", "knocked_away_m",
                  "kernel_width"):
         _check_positive(f"learner.{name}", getattr(L, name))
-    if not (math.isfinite(L.scale_gap_m) and L.scale_gap_m >= 0):
-        raise ConfigError(f"learner.scale_gap_m must be 0 (not read) or positive, got "
-                          f"{L.scale_gap_m!r}")
+    for name in ("scale_gap_m", "scale_extent_m"):
+        if not (math.isfinite(getattr(L, name)) and getattr(L, name) >= 0):
+            raise ConfigError(f"learner.{name} must be 0 (not compared) or positive, got "
+                              f"{getattr(L, name)!r}")
     for name, low in (("value_iteration_depth", 0), ("episodes", 0), ("episodes_per_round", 1),
                       ("neighbours", 1),
                       ("workers", 0), ("checkpoint_every", 1),

@@ -1,4 +1,4 @@
-"""The paper's 29-D state and one more variable, in the palm frame P (see grasp/hand.py).
+"""The paper's 29-D state and three more variables, in the palm frame P (see grasp/hand.py).
 
 Order (STATE_NAMES): the object's centre of mass p_PO (3, m) and its velocity relative to the
 palm, expressed in P (3, m/s); the object's orientation as roll-pitch-yaw angles (3, rad) in the
@@ -7,13 +7,16 @@ reads roll = pitch = 0 whatever the wrist does, and yaw_HO is its turn relative 
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
-angle f_<digit> of each digit (5, rad). Then one variable the paper does not have:
-gap_PO_z (m), how far the object's nearest point lies from the palm along the palm's normal
-(P's z, pointing out of the palm face): the palm's height above the object's top when it is
-above it, from the bounding boxes of the object's collision geometry. p_PO_z alone cannot tell
-"the palm has landed on the top" on objects of different heights (a rule written for the 10 cm
-box never fires above an 11 cm can); the strategy rules read gap_PO_z for that, and the
-nearest-neighbour look-up reads it only when `learner.scale_gap_m` asks it to.
+angle f_<digit> of each digit (5, rad). Then three variables the paper does not have, from
+the bounding boxes of the object's collision geometry at its pose: gap_PO_z (m), how far the
+object's nearest point lies from the palm along the palm's normal (P's z, pointing out of the
+palm face), the palm's height above the object's top when it is above it; and e_PO_x, e_PO_y
+(m), how far the object reaches from its centre of mass along P's x (toward the fingertips)
+and y (across the fingers). p_PO_z alone cannot tell "the palm has landed on the top" on
+objects of different heights (a rule written for the 10 cm box never fires above an 11 cm
+can), nor a long thin object (pinched) from a small compact one (wrapped). The strategy rules
+read them for that; the nearest-neighbour look-up compares them only when
+`learner.scale_gap_m` and `learner.scale_extent_m` ask it to.
 """
 
 import numpy as np
@@ -27,12 +30,12 @@ STATE_NAMES = (
     ("p_PO_x", "p_PO_y", "p_PO_z", "v_PO_x", "v_PO_y", "v_PO_z", "roll_HO", "pitch_HO", "yaw_HO")
     + tuple(f"q_{d}_{k}" for d in hand.DIGITS for k in (1, 2, 3))
     + tuple(f"f_{d}" for d in hand.DIGITS)
-    + ("gap_PO_z",)
+    + ("gap_PO_z", "e_PO_x", "e_PO_y")
 )
 STATE_SIZE = len(STATE_NAMES)
 # A free body's state as the plant outputs it: quaternion, position, angular and linear velocity.
 FREE_BODY_STATE_SIZE = 13
-assert STATE_SIZE == 30
+assert STATE_SIZE == 32
 
 _JOINT_INDEX = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 _FLEXION = np.array([_JOINT_INDEX[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)])
@@ -66,6 +69,7 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
     v_rel_W = v_WO - (v_WP + np.cross(w_WP, p_WO - p_WP))
     corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
+    extent = np.abs(R_PW.matrix()[:2] @ (corners_W - p_WO).T).max(axis=1)
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
@@ -73,6 +77,7 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
         q[_FLEXION],
         q[_ABDUCTION],
         [gap],
+        extent,
     ])
 
 

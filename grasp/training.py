@@ -48,7 +48,8 @@ def state_scales(learner_config) -> np.ndarray:
     L = learner_config
     return np.array([L.scale_position_m] * 3 + [L.scale_velocity_m_per_s] * 3
                     + [L.scale_angle_rad] * 3 + [L.scale_joint_rad] * 20
-                    + [L.scale_gap_m if L.scale_gap_m > 0 else np.inf])
+                    + [L.scale_gap_m if L.scale_gap_m > 0 else np.inf]
+                    + [L.scale_extent_m if L.scale_extent_m > 0 else np.inf] * 2)
 
 
 def make_qfunction(config: GraspConfig) -> QFunction:

@@ -203,6 +203,12 @@ def test_state_matches_an_object_pose_and_velocity_set_by_hand(config):
         state = grasp.diagram.GetOutputPort("state").Eval(context)
         assert names.keys() == set(STATE_NAMES) and STATE_NAMES[29] == "gap_PO_z"
         assert state[2] == pytest.approx(0.08) and state[29] == pytest.approx(gap, abs=1e-9)
+        if gap == 0.03:
+            # e_PO_x, e_PO_y: upright, its 6 cm square turned 1 - π/2 rad from the hand's
+            # heading reaches 3 cm (|cos| + |sin|) along both palm axes.
+            turn = 1.0 - np.pi / 2
+            reach = 0.03 * (abs(np.cos(turn)) + abs(np.sin(turn)))
+            np.testing.assert_allclose(state[30:32], [reach, reach], atol=1e-9)
 
 
 @pytest.mark.parametrize("wrist", [0.0, -0.7, 0.7, 2.5])

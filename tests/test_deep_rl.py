@@ -41,7 +41,7 @@ def test_a_tiny_dqn_run_saves_a_model_in_sb3s_format(dqn_run):
     info = json.loads((run / "sb3.json").read_text())
     assert info["algo"] == "dqn" and info["steps"] >= 240 and info["environments"] == 2
     model = DQN.load(run / "model.zip", device="cpu")
-    assert model.action_space.n == 15 and model.observation_space.shape == (30,)
+    assert model.action_space.n == 15 and model.observation_space.shape == (32,)
     lines = (run / "monitor.csv").read_text().splitlines()
     assert lines[1].split(",") == ["r", "l", "t", "end"]
     episodes = [line.split(",") for line in lines[2:]]

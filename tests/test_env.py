@@ -22,7 +22,7 @@ def env():
 def test_passes_gymnasiums_checker(env):
     check_env(env, skip_render_check=True)
     assert env.action_space.n == len(env.action_names) == 15
-    assert env.observation_space.shape == (len(env.state_names),) == (30,)
+    assert env.observation_space.shape == (len(env.state_names),) == (32,)
 
 
 def test_one_seed_gives_one_trajectory(env):

@@ -60,7 +60,7 @@ def test_a_diagram_with_its_own_learner_refuses_an_action(config):
     loop.begin(world.start_context(world.grasp, 0))
     with pytest.raises(ValueError, match="own learner chooses"):
         loop.advance(action_index("close"))
-    assert loop.advance().state.shape == (30,)  # the learner chooses
+    assert loop.advance().state.shape == (32,)  # the learner chooses
 
 
 def test_an_evaluation_trial_and_the_environment_step_alike(config):

@@ -11,7 +11,7 @@ from grasp.learner import LearnerSystem, LearningSettings
 from grasp.qfunction import QFunction
 from grasp.state import STATE_NAMES
 
-SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20 + [0.01])
+SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20 + [0.01] * 3)
 
 
 def run_with(q, settings, seconds):

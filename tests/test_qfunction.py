@@ -8,7 +8,7 @@ from grasp.qfunction import PolicyFileError, QFunction
 from grasp.state import STATE_NAMES, STATE_SIZE
 from grasp.strategy import parse_rule
 
-SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20 + [0.01])
+SCALES = np.array([0.01] * 3 + [0.05] * 3 + [0.2] * 3 + [0.2] * 20 + [0.01] * 3)
 
 
 def make_q(h=1.0, **kwargs):
@@ -220,7 +220,7 @@ def test_tables_that_read_differently_are_not_merged():
 
 def test_bad_states_are_refused():
     q = make_q()
-    with pytest.raises(ValueError, match="30 values"):
+    with pytest.raises(ValueError, match="32 values"):
         q.nearest(np.zeros(28))
     with pytest.raises(ValueError, match="NaN"):
         q.index_for(np.full(STATE_SIZE, np.nan))
@@ -263,12 +263,13 @@ def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_pat
 
 
 def test_a_variable_of_infinite_scale_is_kept_for_the_rules_but_never_compared(tmp_path):
+    gap = STATE_NAMES.index("gap_PO_z")
     scales = SCALES.copy()
-    scales[-1] = np.inf  # gap_PO_z, as the default config keeps it
+    scales[gap] = np.inf  # as the default config keeps it
     q = QFunction(STATE_NAMES, ACTION_NAMES, scales, 1.0)
     q.inject(parse_rule("gap_PO_z < 0.02", "close", 5.0))
     low, high = np.zeros(STATE_SIZE), np.zeros(STATE_SIZE)
-    low[-1], high[-1] = 0.01, 0.5  # far apart in gap only
+    low[gap], high[gap] = 0.01, 0.5  # far apart in gap only
     i, _ = q.index_for(low)
     j, added = q.index_for(high)
     assert not added and j == i  # the same state to the look-up: distance 0
@@ -277,7 +278,8 @@ def test_a_variable_of_infinite_scale_is_kept_for_the_rules_but_never_compared(t
     assert q.q(low)[close] == 5.0 and q.q(high)[close] == 0.0  # the rule reads the gap
     q.save(tmp_path / "q.npz")
     again = QFunction.load(tmp_path / "q.npz")
-    assert np.isinf(again.scales[-1]) and np.array_equal(again.scales[:-1], SCALES[:-1])
+    assert np.isinf(again.scales[gap]) and np.array_equal(np.delete(again.scales, gap),
+                                                          np.delete(SCALES, gap))
     assert again.q(low)[close] == 5.0 and again.q(high)[close] == 0.0
     with pytest.raises(ValueError, match="positive numbers"):
         QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, np.nan), 1.0)

@@ -223,10 +223,15 @@ def test_eval_objects_writes_a_json_per_object_and_refuses_to_overwrite(tmp_path
     assert (tmp_path / "results" / "summary.json").read_bytes() == before
 
 
-@pytest.mark.parametrize("name, height_m", [("box", 0.10), ("can", 0.11), ("tall_can", 0.22)])
-def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name, height_m):
+@pytest.mark.parametrize("name, height_m, landed", [
+    ("box", 0.10, "close"), ("can", 0.11, "close"), ("tall_can", 0.22, "close"),
+    ("banana", 0.041, "pinch"), ("small_ball", 0.05, "close")])
+def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name, height_m,
+                                                                           landed):
     # The close rule reads gap_PO_z, the palm's height above the top; read as p_PO_z < 0.07 it
-    # held on the 10 cm box and never on the 11 cm can (the rules approached to the end).
+    # held on the 10 cm box and never on the 11 cm can (the rules approached to the end). A
+    # thin object is pinched only if it reaches across the fingers beyond the palm (e_PO_y):
+    # the long banana, not the small ball (a pinch squeezed it out of the hand).
     from grasp.actions import ACTION_NAMES
     from grasp.evaluation import make_policy
     from grasp.state import STATE_NAMES
@@ -239,7 +244,7 @@ def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name
     top_z = grasp.object_top_centre(context)[2]
     assert top_z == pytest.approx(height_m, abs=0.003)
     rules = make_policy("rules").q
-    for gap, chosen in ((0.0165, "close"), (0.05, "approach")):  # landed; 5 cm above the top
+    for gap, chosen in ((0.0165, landed), (0.05, "approach")):  # landed; 5 cm above the top
         # Wrist at 0: x_P = x_W, z_P = -z_W; the grasp centre 4.5 cm along x_P over the object.
         grasp.set_hand_start(context, [p_WO[0] - 0.045, p_WO[1], top_z + gap], 0.0, "open")
         state = grasp.diagram.GetOutputPort("state").Eval(context)

@@ -114,9 +114,11 @@ learner:
   # close once the palm has come to rest on it with the grasp centre over it (gap_PO_z, the
   # palm's height above the object's top, under 2 cm: the approach lands at 1.65 cm; read as
   # p_PO_z < 0.07 it held on the box, never on an 11 cm can), and keep closing;
-  # a thin object (the palm at rest less than 5 cm above its centre of mass) is pinched
-  # between thumb and index instead of wrapped (the banana: lift 70% wrapped, 100% pinched,
-  # shake 35% and 50%; rules alone, 20 trials, seed 1).
+  # a thin object (the palm at rest less than 5 cm above its centre of mass) reaching across
+  # the fingers beyond the palm's half-width (e_PO_y > 4.5 cm) is pinched between thumb and
+  # index instead of wrapped (the banana: lift 70% wrapped, 100% pinched, shake 35% and 50%;
+  # rules alone, 20 trials, seed 1); a small compact one is wrapped (a pinch squeezed the 5 cm
+  # ball out toward the heel of the hand).
   # Training learns its own values beside the rules' amounts (they never leak into targets).
   # Amounts of 20-60 leave it room to reorder actions where its evidence is strong, but not to
   # erase a strategy the box never needs: with 2-6, training on the box unlearned the turn and
@@ -128,8 +130,8 @@ learner:
     - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 20.0}
     - {where: "abs(yaw_HO) <= 0.2 and gap_PO_z < 0.02 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
     - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
-    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
-    - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05", prefer: pinch, by: 80.0}
+    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045", prefer: pinch, by: 80.0}
   # Departures from the paper's learner, each an option (grasp/configs/paper.yaml turns them
   # all off), chosen by measurement: README, "What learning buys".
   episodes: 300
