@@ -445,6 +445,14 @@ def fill_like_training(q, states, rss_mb, decisions_per_episode=40, seed=0):
     return marks
 
 
+def _stored_state_bytes(config):
+    from grasp.actions import ACTION_NAMES
+    from grasp.training import state_scales
+
+    scales = state_scales(config.learner)
+    return (len(scales) + int(np.isfinite(scales).sum()) + 3 * len(ACTION_NAMES) + 1) * 8
+
+
 def bench_memory(states=100_000, out=print):
     """Peak resident memory of a process that stores `states` states as training does, and
     how it grows: per state (the stored arrays and the k-d tree), and nothing else."""
@@ -459,9 +467,9 @@ def bench_memory(states=100_000, out=print):
     report = {"peak_rss_mb_100k" if states == 100_000 else f"peak_rss_mb_{states}":
               result["peak_mb"], "rss_baseline_mb": result["baseline_mb"],
               "rss_bytes_per_state": per_state,
-              # states (32), scaled states (the 29 the look-up compares by default), values,
-              # visits, bonuses (15 each), a norm
-              "stored_state_bytes": (32 + 29 + 3 * 15 + 1) * 8,
+              # states, scaled states (the variables the look-up compares), values, visits,
+              # bonuses (one per action each), a norm
+              "stored_state_bytes": _stored_state_bytes(load_config()),
               "rss_marks_mb": result["marks"]}
     out(f"memory: {result['states']:,} states stored as in training: peak "
         f"{result['peak_mb']:.0f} MB (process at start {result['baseline_mb']:.0f} MB), "

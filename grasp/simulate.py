@@ -14,7 +14,6 @@ from grasp import actions, contacts
 from grasp.diagram import GraspDiagram
 from grasp.episode import play, sample_grid
 from grasp.reward import TERM_NAMES
-from grasp.state import grasp_state
 
 # The scripted grasp: it knows where the object is (approach), closes, lifts and holds.
 SCRIPTED_GRASP = "approach:1.5,close:0.8,lift:1.0,hold:1.0"
@@ -95,10 +94,8 @@ class GraspProbe:
         self._inspector = grasp.scene_graph.model_inspector()
         self.object_name = grasp.object_body.name()
         diagram = grasp.diagram
-        self._hand_port = diagram.GetOutputPort("hand_state")
-        self._object_port = diagram.GetOutputPort("object_state")
+        self._state_port = diagram.GetOutputPort("state")
         self._contact_port = diagram.GetOutputPort("contact_results")
-        self._p_com = grasp.object_body.default_com()
         self._object_geometries = plant.GetCollisionGeometriesForBody(grasp.object_body)
         self._table_geometries = plant.GetCollisionGeometriesForBody(
             plant.GetBodyByName("table"))
@@ -115,10 +112,7 @@ class GraspProbe:
                                       self.hand_bodies, self._inspector)
 
     def sample(self, context, step, action):
-        hand_state = self._hand_port.Eval(context)
-        object_state = self._object_port.Eval(context)
-        state = grasp_state(hand_state, object_state, self._p_com,
-                            self.grasp.object_corners_B)
+        state = self._state_port.Eval(context)  # the observer's, cached with the context
         touching = self.contacts(context)
         on_object = [c for c in touching if c.other == self.object_name]
         on_table = [c for c in touching if c.other == "table"]
