@@ -58,12 +58,13 @@ class Judgement:
     lift_success: bool
     shake_success: bool
     clearance_after_lift_m: float
-    worst_shift_m: float
+    worst_shift_m: float  # the largest through the pushes, which stop at a failure
     worst_turn_rad: float
     digits_after_lift: list
     # The standard test: None when it was not run (a failed lift fails it unrun).
     standard_shake_success: bool | None = None
     standard_shake: list | None = None  # per direction: direction, shift_m, turn_rad, success
+    error: str | None = None  # why the simulation failed in the pushes (the shake failed)
 
 
 PUSH_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
@@ -142,20 +143,26 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings(),
     p_ref, R_ref = _object_in_palm(grasp, context)
     lifted = context.Clone() if lift_success and settings.standard_push_time_s > 0 else None
     mass = grasp.object_body.get_mass(grasp.plant.GetMyContextFromRoot(context))
-    worst_shift, worst_turn, shake_success = 0.0, 0.0, lift_success
-    # Pushes cannot make a failed lift a success: they are skipped then (a quarter the time).
-    for direction in PUSH_DIRECTIONS if lift_success else ():
-        force_port.FixValue(context, [_push_on_object(
-            grasp, settings.push_accel_m_per_s2 * mass * np.array(direction, dtype=float))])
-        end = context.get_time() + settings.push_time_s
-        while context.get_time() < end - 1e-9:
-            simulator.AdvanceTo(min(end, context.get_time() + settings.sample_period_s))
-            shift, turn = _pose_change(grasp, context, p_ref, R_ref)
-            worst_shift, worst_turn = max(worst_shift, shift), max(worst_turn, turn)
-            touching = probe.sample(context, 0, "hold").object_digits
-            if shift > settings.max_shift_m or turn > settings.max_turn_rad \
-                    or not holds(touching):
-                shake_success = False
+    worst_shift, worst_turn, shake_success, error = 0.0, 0.0, lift_success, None
+    # The pushes stop at the shake's first failure, which no later push can undo: a failed
+    # lift runs none (a quarter the time), and a dropped object is not simulated on (a thin
+    # one, spinning free, diverged under the discrete step: the thin cylinder pinched).
+    try:
+        for direction in PUSH_DIRECTIONS if lift_success else ():
+            force_port.FixValue(context, [_push_on_object(
+                grasp, settings.push_accel_m_per_s2 * mass * np.array(direction, dtype=float))])
+            end = context.get_time() + settings.push_time_s
+            while shake_success and context.get_time() < end - 1e-9:
+                simulator.AdvanceTo(min(end, context.get_time() + settings.sample_period_s))
+                shift, turn = _pose_change(grasp, context, p_ref, R_ref)
+                worst_shift, worst_turn = max(worst_shift, shift), max(worst_turn, turn)
+                touching = probe.sample(context, 0, "hold").object_digits
+                shake_success = (shift <= settings.max_shift_m and turn <= settings.max_turn_rad
+                                 and holds(touching))
+            if not shake_success:
+                break
+    except RuntimeError as e:  # a simulation that fails in the pushes fails the shake alone
+        shake_success, error = False, error_line(e)
     force_port.FixValue(context, [])
     standard = None
     if settings.standard_push_time_s > 0:
@@ -165,7 +172,7 @@ def judge_grasp(grasp, simulator, settings: JudgeSettings = JudgeSettings(),
                      worst_turn_rad=worst_turn, digits_after_lift=digits,
                      standard_shake_success=None if standard is None
                      else bool(standard) and all(d["success"] for d in standard),
-                     standard_shake=standard)
+                     standard_shake=standard, error=error)
 
 
 # --- evaluating a policy over seeded trials ---------------------------------------------
@@ -417,7 +424,7 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
         record.update(lift_success=verdict.lift_success, shake_success=verdict.shake_success,
                       worst_shift_m=verdict.worst_shift_m, worst_turn_rad=verdict.worst_turn_rad,
                       standard_shake_success=verdict.standard_shake_success,
-                      standard_shake=verdict.standard_shake, error=None)
+                      standard_shake=verdict.standard_shake, error=verdict.error)
     except Exception as e:  # noqa: BLE001: whatever a trial raises fails that trial alone
         # It fails the standard test too, where that test was to run.
         standard = judge_settings.standard_push_time_s > 0 and recorder is None

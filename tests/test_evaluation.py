@@ -99,6 +99,42 @@ def test_the_standard_test_cancels_gravity_as_worked_by_hand():
             assert push["success"] is held  # within 5 cm, or not
 
 
+class FailingSimulator(WatchedSimulator):
+    """A simulator whose AdvanceTo raises as a diverged simulation does, from call `after` on
+    (the judge calls it twice for the lift and the settle)."""
+
+    def __init__(self, simulator, after):
+        super().__init__(simulator)
+        self.calls, self.after = 0, after
+
+    def AdvanceTo(self, t):
+        self.calls += 1
+        if self.calls > self.after:
+            raise RuntimeError("Quaternion is not normalized")
+        return self.simulator.AdvanceTo(t)
+
+
+def test_the_shake_stops_at_its_first_failure_and_a_failed_simulation_fails_it_alone():
+    no_standard = JudgeSettings(standard_push_time_s=0.0)
+    # Pushes of 300 m/s² turn the box past 15° in the scripted grasp (in the third push).
+    grasp, simulator = run_on_diagram("approach:1.5,close:0.8", object_yaw_rad=0.7)
+    watched = FailingSimulator(simulator, after=10_000)
+    settings = JudgeSettings(standard_push_time_s=0.0, push_accel_m_per_s2=300.0)
+    result = judge_grasp(grasp, watched, settings)
+    assert result.lift_success and not result.shake_success and result.error is None
+    assert result.worst_shift_m > settings.max_shift_m or \
+        result.worst_turn_rad > settings.max_turn_rad
+    pushed = watched.calls - 2  # one call per 20 ms sample, 25 a push
+    assert 1 <= pushed < len(PUSH_DIRECTIONS) * 25
+    assert simulator.get_context().get_time() == pytest.approx(
+        2.3 + settings.lift_time_s + settings.settle_time_s + pushed * settings.sample_period_s)
+    # A simulation that fails in the pushes fails the shake, not the lift made before it.
+    grasp, simulator = run_on_diagram("approach:1.5,close:0.8", object_yaw_rad=0.7)
+    result = judge_grasp(grasp, FailingSimulator(simulator, after=5), no_standard)
+    assert result.lift_success and not result.shake_success
+    assert result.error == "RuntimeError: Quaternion is not normalized"
+
+
 def test_an_open_hand_lifts_nothing():
     result = judged("box", "approach:1.5,open:0.3")
     assert not result.lift_success and not result.shake_success
