@@ -81,6 +81,10 @@ class ControllerConfig:
     approach_safe_height_m: float = 0.03
     # The approach's own speed (the learner alone's: `demo.alone_approach_speed_m_per_s`).
     approach_speed_m_per_s: float = 0.12
+    # An object that reaches less than this from its centre of mass along both of the palm's
+    # axes (a pen standing: e_PO_x, e_PO_y) is brought under the pinch point, between the
+    # thumb's and the index's tips, rather than the grasp centre (0: never).
+    narrow_reach_m: float = 0.018
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -375,6 +379,9 @@ def validate(config: GraspConfig) -> GraspConfig:
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m",
                  "approach_speed_m_per_s"):
         _check_positive(f"controller.{name}", getattr(c, name))
+    if not (math.isfinite(c.narrow_reach_m) and c.narrow_reach_m >= 0):
+        raise ConfigError(f"controller.narrow_reach_m must be a number >= 0 (0: never), got "
+                          f"{c.narrow_reach_m}")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):

@@ -53,6 +53,12 @@ def object_motion(object_state, p_BoBcm_B):
     return R_WO, x[4:7] + p_BoBcm_W, x[10:13] + np.cross(x[7:10], p_BoBcm_W)
 
 
+def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:
+    """How far the object reaches from its centre of mass `p_WO` along P's x and y, from the
+    corners of its collision bounding boxes in the world (e_PO_x, e_PO_y)."""
+    return np.abs(R_PW.matrix()[:2] @ (np.asarray(corners_W) - p_WO).T).max(axis=1)
+
+
 def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
@@ -69,7 +75,7 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
     v_rel_W = v_WO - (v_WP + np.cross(w_WP, p_WO - p_WP))
     corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
-    extent = np.abs(R_PW.matrix()[:2] @ (corners_W - p_WO).T).max(axis=1)
+    extent = object_reach(R_PW, corners_W, p_WO)
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),

@@ -90,6 +90,48 @@ def test_approach_brings_the_grasp_centre_over_the_object(config):
     assert abs(box_top_in_P - expected) < 0.003
 
 
+def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch(config):
+    grasp = make_grasp_diagram(config)
+    plant = grasp.plant
+    context = plant.CreateDefaultContext()
+    for posture in ("open", "pinch"):
+        for joint, angle in config.controller.postures[posture].items():
+            plant.GetJointByName(joint).set_angle(context, angle)
+    palm = plant.GetBodyByName("palm").body_frame()
+    # A distal segment's end: its capsule runs along the segment's x from its joint.
+    ends = [plant.CalcRelativeTransform(context, palm, plant.GetBodyByName(f"{d}_3").body_frame())
+            .multiply([length, 0.0, 0.0]) for d, length in (("thumb", 0.021), ("index", 0.02))]
+    np.testing.assert_allclose((ends[0] + ends[1]) / 2, hand.P_PINCH, atol=0.002)
+
+
+@pytest.mark.parametrize("name, under", [("thin_cylinder", hand.P_PINCH), ("box", hand.P_PG)])
+def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, under):
+    # The 2.4 cm cylinder reaches 1.2-1.7 cm from its axis along the palm's axes, under the
+    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more.
+    from grasp.objects import resolve_object
+    config.scene.object = name
+    config.scene.palm_start_xyz_m = [0.0, 0.0, 0.3]
+    source = resolve_object(name)
+    grasp = make_grasp_diagram(config, source)
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
+    simulator.AdvanceTo(3.0)
+    state = grasp.diagram.GetOutputPort("state").Eval(context)
+    np.testing.assert_allclose(state[:2], under[:2], atol=0.003)
+    gap = state[STATE_NAMES.index("gap_PO_z")]
+    assert gap == pytest.approx(hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m,
+                                abs=0.003)
+    config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object
+    grasp = make_grasp_diagram(config, source)
+    simulator = Simulator(grasp.diagram)
+    context = simulator.get_mutable_context()
+    grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
+    simulator.AdvanceTo(3.0)
+    np.testing.assert_allclose(grasp.diagram.GetOutputPort("state").Eval(context)[:2],
+                               hand.P_PG[:2], atol=0.003)
+
+
 def _palm_above_landing_after_approach(config, seconds):
     """How far the palm face is above its landing height (m), and the grasp centre from over
     the box's centre of mass, after `seconds` of `approach` from the far corner of the

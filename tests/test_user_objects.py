@@ -250,3 +250,37 @@ def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name
         state = grasp.diagram.GetOutputPort("state").Eval(context)
         assert state[STATE_NAMES.index("gap_PO_z")] == pytest.approx(gap, abs=1e-6)
         assert ACTION_NAMES[rules.greedy(state)] == chosen, (name, gap)
+
+
+def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted():
+    # The 2.4 cm cylinder, 15 cm tall: under the grasp centre the closing fingers pushed its
+    # top over toward the wrist (rules and scripted grasp, 0 of 10 development trials lifted);
+    # under the pinch point, pinched, it is lifted.
+    from grasp import hand
+    from grasp.actions import ACTION_NAMES
+    from grasp.evaluation import JudgeSettings, make_policy, run_trial
+    from grasp.state import STATE_NAMES
+
+    config = load_config()
+    source = resolve_object("thin_cylinder")
+    grasp = make_grasp_diagram(config, source)
+    context = grasp.diagram.CreateDefaultContext()
+    _, p_WO, _ = object_motion(grasp.diagram.GetOutputPort("object_state").Eval(context),
+                               grasp.object_body.default_com())
+    top_z = grasp.object_top_centre(context)[2]
+    rules = make_policy("rules").q
+    for gap, chosen in ((0.0165, "pinch"), (0.05, "approach")):
+        # Wrist at 0: x_P = x_W, y_P = -y_W; the pinch point over the cylinder's axis.
+        grasp.set_hand_start(context, [p_WO[0] - hand.P_PINCH[0], p_WO[1] + hand.P_PINCH[1],
+                                       top_z + gap], 0.0, "open")
+        state = grasp.diagram.GetOutputPort("state").Eval(context)
+        np.testing.assert_allclose(state[:2], hand.P_PINCH[:2], atol=1e-6)
+        assert state[STATE_NAMES.index("e_PO_x")] < config.controller.narrow_reach_m
+        assert ACTION_NAMES[rules.greedy(state)] == chosen, gap
+    # A whole trial of the rules alone: the first development draw.
+    policy = make_policy("rules", config)
+    simulator = Simulator(grasp.diagram)
+    draw = trial_draws(1001, 1, config.evaluation)[0]
+    record = run_trial(grasp, simulator, policy, draw, config.evaluation, seed=1001,
+                       judge_settings=JudgeSettings(standard_push_time_s=0.0))
+    assert record["error"] is None and record["lift_success"], record

@@ -17,6 +17,7 @@ controller:
   approach_align_tolerance_m: 0.01
   approach_safe_height_m: 0.03
   approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
+  narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
   # Finger postures that the finger actions drive toward. A posture names only the joints it
   # moves; the others keep their targets.
   postures:
@@ -132,6 +133,10 @@ learner:
     - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
     - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045", prefer: pinch, by: 80.0}
+    # A narrow upright (e_PO_x, e_PO_y under controller.narrow_reach_m: the 2.4 cm thin
+    # cylinder) is brought under the pinch point and pinched there, whatever its height.
+    - {where: "gap_PO_z < 0.02 and e_PO_x < 0.018 and e_PO_y < 0.018 and abs(v_PO_z) < 0.01 and p_PO_x > 0.025 and p_PO_x < 0.045 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    - {where: "q_index_2 >= 0.2 and e_PO_x < 0.018 and e_PO_y < 0.018", prefer: pinch, by: 80.0}
   # Departures from the paper's learner, each an option (grasp/configs/paper.yaml turns them
   # all off), chosen by measurement: README, "What learning buys".
   episodes: 300
