@@ -129,10 +129,10 @@ def wrist_turn_law(sign, speed_rad_per_s):
 
 
 def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
-                 speed_m_per_s, narrow_reach_m=0.0):
+                 speed_m_per_s, narrow_reach_m=0.0, p_PN=None):
     """Brings the grasp centre over the object's centre of mass and the palm face onto its top;
     for an object narrower than `narrow_reach_m` along both of the palm's axes (e_PO_x and
-    e_PO_y under it), the pinch point (hand.P_PINCH) in place of the grasp centre.
+    e_PO_y under it), the pinch point `p_PN` (in P) in place of the grasp centre.
 
     While the grasp centre is more than `align_tolerance_m` away horizontally, the palm does not
     descend (and climbs to `safe_height_m` above the landing height), so an approach from beside
@@ -140,6 +140,7 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     """
     corners_B = np.asarray(corners_B)
     p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
+    p_PN = p_PG if p_PN is None else np.asarray(p_PN, dtype=float)
 
     def law(q_d, hand_state, object_state, dt):
         x = object_state()
@@ -150,7 +151,7 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
         X_WP = hand.palm_pose(q_d[:4])
         narrow = (object_reach(X_WP.rotation().inverse(), corners_W, p_WOcm)
                   < narrow_reach_m).all()
-        p_WG = X_WP.multiply(hand.P_PINCH if narrow else p_PG)
+        p_WG = X_WP.multiply(p_PN if narrow else p_PG)
         landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
         goal = q_d[PALM].copy()
         goal[:2] += centre_xy - p_WG[:2]
@@ -182,7 +183,8 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
         laws[name] = posture_law(indices, goals, speeds)
     laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.P_PG, c.approach_clearance_m,
                                     c.approach_align_tolerance_m, c.approach_safe_height_m,
-                                    c.approach_speed_m_per_s, c.narrow_reach_m)
+                                    c.approach_speed_m_per_s, c.narrow_reach_m,
+                                    np.array([*c.pinch_point_m, hand.P_PG[2]]))
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():

@@ -85,6 +85,12 @@ class ControllerConfig:
     # axes (a pen standing: e_PO_x, e_PO_y) is brought under the pinch point, between the
     # thumb's and the index's tips, rather than the grasp centre (0: never).
     narrow_reach_m: float = 0.018
+    # Where the thumb's and the index's distal segments come closest in the pinch posture, in
+    # the palm frame (x toward the finger roots, y toward the little finger; a test checks it
+    # against the hand's kinematics): a narrow upright is brought under it. Under the grasp
+    # centre the closing fingers met a 2.4 cm cylinder's top and pushed it over toward the
+    # wrist, and a pinch there closed beside it.
+    pinch_point_m: list[float] = field(default_factory=lambda: [0.0355, -0.037])
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -379,6 +385,9 @@ def validate(config: GraspConfig) -> GraspConfig:
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m",
                  "approach_speed_m_per_s"):
         _check_positive(f"controller.{name}", getattr(c, name))
+    if len(c.pinch_point_m) != 2 or not all(math.isfinite(v) for v in c.pinch_point_m):
+        raise ConfigError(f"controller.pinch_point_m must be two finite numbers (x, y in the "
+                          f"palm frame, m), got {c.pinch_point_m}")
     if not (math.isfinite(c.narrow_reach_m) and c.narrow_reach_m >= 0):
         raise ConfigError(f"controller.narrow_reach_m must be a number >= 0 (0: never), got "
                           f"{c.narrow_reach_m}")

@@ -28,12 +28,6 @@ PALM_HALF_THICKNESS_M = 0.0125
 # to 83%; banana 42% to 67%; seed 3, together with the thumb closing twice as fast).
 # The approach puts the object under it; the reward's Rp measures the distance to it.
 P_PG = np.array([0.045, 0.0, PALM_HALF_THICKNESS_M + 0.03])
-# Where the thumb's and the index's tips meet in the pinch posture (the midpoint of the two
-# distal segments' ends, by the forward kinematics of models/hand.sdf; a test checks it): 3.5
-# cm toward the finger roots and 3.7 cm toward the thumb. A narrow upright object is brought
-# under it (`controller.narrow_reach_m`): under the grasp centre the closing fingers met a
-# 2.4 cm cylinder's top and pushed it over toward the wrist, and a pinch there closed beside it.
-P_PINCH = np.array([0.0355, -0.037, PALM_HALF_THICKNESS_M + 0.053])
 
 _R_CP = RotationMatrix.MakeXRotation(np.pi)  # carriage (world-aligned) to palm
 

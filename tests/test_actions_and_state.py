@@ -90,7 +90,12 @@ def test_approach_brings_the_grasp_centre_over_the_object(config):
     assert abs(box_top_in_P - expected) < 0.003
 
 
-def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch(config):
+@pytest.mark.parametrize("config_path", [None, "grasp/configs/tip_pinch.yaml"])
+def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch(config_path):
+    from pathlib import Path
+
+    from grasp.config import load_config
+    config = load_config(config_path and Path(__file__).parents[1] / config_path)
     grasp = make_grasp_diagram(config)
     plant = grasp.plant
     context = plant.CreateDefaultContext()
@@ -101,11 +106,12 @@ def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch
     # A distal segment's end: its capsule runs along the segment's x from its joint.
     ends = [plant.CalcRelativeTransform(context, palm, plant.GetBodyByName(f"{d}_3").body_frame())
             .multiply([length, 0.0, 0.0]) for d, length in (("thumb", 0.021), ("index", 0.02))]
-    np.testing.assert_allclose((ends[0] + ends[1]) / 2, hand.P_PINCH, atol=0.002)
+    np.testing.assert_allclose(((ends[0] + ends[1]) / 2)[:2], config.controller.pinch_point_m,
+                               atol=0.002)
 
 
-@pytest.mark.parametrize("name, under", [("thin_cylinder", hand.P_PINCH), ("box", hand.P_PG)])
-def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, under):
+@pytest.mark.parametrize("name, narrow", [("thin_cylinder", True), ("box", False)])
+def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, narrow):
     # The 2.4 cm cylinder reaches 1.2-1.7 cm from its axis along the palm's axes, under the
     # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more.
     from grasp.objects import resolve_object
@@ -118,7 +124,8 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, und
     grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
     simulator.AdvanceTo(3.0)
     state = grasp.diagram.GetOutputPort("state").Eval(context)
-    np.testing.assert_allclose(state[:2], under[:2], atol=0.003)
+    under = config.controller.pinch_point_m if narrow else hand.P_PG[:2]
+    np.testing.assert_allclose(state[:2], under, atol=0.003)
     gap = state[STATE_NAMES.index("gap_PO_z")]
     assert gap == pytest.approx(hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m,
                                 abs=0.003)

@@ -132,6 +132,7 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("demo: {alone_approach_speed_m_per_s: -0.2}\n",
      "demo.alone_approach_speed_m_per_s must be a number >= 0"),
     ("controller: {narrow_reach_m: -0.01}\n", "controller.narrow_reach_m must be a number >= 0"),
+    ("controller: {pinch_point_m: [0.03]}\n", "controller.pinch_point_m must be two finite numbers"),
     # The validation set is never the test's draws.
     ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
      "learner.validation_seed must differ from demo.seed"),

@@ -256,7 +256,6 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
     # The 2.4 cm cylinder, 15 cm tall: under the grasp centre the closing fingers pushed its
     # top over toward the wrist (rules and scripted grasp, 0 of 10 development trials lifted);
     # under the pinch point, pinched, it is lifted.
-    from grasp import hand
     from grasp.actions import ACTION_NAMES
     from grasp.evaluation import JudgeSettings, make_policy, run_trial
     from grasp.state import STATE_NAMES
@@ -271,10 +270,10 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
     rules = make_policy("rules").q
     for gap, chosen in ((0.0165, "pinch"), (0.05, "approach")):
         # Wrist at 0: x_P = x_W, y_P = -y_W; the pinch point over the cylinder's axis.
-        grasp.set_hand_start(context, [p_WO[0] - hand.P_PINCH[0], p_WO[1] + hand.P_PINCH[1],
-                                       top_z + gap], 0.0, "open")
+        x, y = config.controller.pinch_point_m
+        grasp.set_hand_start(context, [p_WO[0] - x, p_WO[1] + y, top_z + gap], 0.0, "open")
         state = grasp.diagram.GetOutputPort("state").Eval(context)
-        np.testing.assert_allclose(state[:2], hand.P_PINCH[:2], atol=1e-6)
+        np.testing.assert_allclose(state[:2], [x, y], atol=1e-6)
         assert state[STATE_NAMES.index("e_PO_x")] < config.controller.narrow_reach_m
         assert ACTION_NAMES[rules.greedy(state)] == chosen, gap
     # A whole trial of the rules alone: the first development draw.
@@ -284,3 +283,41 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
     record = run_trial(grasp, simulator, policy, draw, config.evaluation, seed=1001,
                        judge_settings=JudgeSettings(standard_push_time_s=0.0))
     assert record["error"] is None and record["lift_success"], record
+
+
+MARKER_SDF = """<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="marker">
+    <link name="marker">
+      <inertial><mass>0.02</mass>
+        <inertia><ixx>2.85e-05</ixx><iyy>2.85e-05</iyy><izz>6.4e-07</izz>
+          <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
+      <collision name="c"><geometry><cylinder><radius>0.008</radius><length>0.13</length>
+        </cylinder></geometry></collision>
+    </link>
+  </model>
+</sdf>
+"""
+
+
+@pytest.mark.parametrize("config_path, lifted", [(None, False),
+                                                 ("grasp/configs/tip_pinch.yaml", True)])
+def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
+        tmp_path, config_path, lifted):
+    # A marker 1.6 cm across, 13 cm tall, as a user writes it (no drake: tags): the shipped
+    # pinch stops the thumb's tip 9 mm from the pinch point and never touches it; the fingertip
+    # pinch meets it (development draw 0).
+    from pathlib import Path
+
+    from grasp.evaluation import JudgeSettings, make_policy, run_trial
+
+    path = tmp_path / "marker.sdf"
+    path.write_text(MARKER_SDF)
+    config = load_config(config_path and Path(__file__).parents[1] / config_path)
+    source = resolve_object(str(path))
+    grasp = make_grasp_diagram(config, source)
+    record = run_trial(grasp, Simulator(grasp.diagram), make_policy("rules", config),
+                       trial_draws(1001, 1, config.evaluation)[0], config.evaluation, seed=1001,
+                       judge_settings=JudgeSettings(standard_push_time_s=0.0))
+    assert record["error"] is None and record["lift_success"] is lifted, record
+    assert (record["segments_in_contact"] > 0) is lifted

@@ -18,6 +18,7 @@ controller:
   approach_safe_height_m: 0.03
   approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
   narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
+  pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   # Finger postures that the finger actions drive toward. A posture names only the joints it
   # moves; the others keep their targets.
   postures:
