@@ -184,7 +184,7 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
     laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.P_PG, c.approach_clearance_m,
                                     c.approach_align_tolerance_m, c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,
-                                    np.array([*c.pinch_point_m, hand.P_PG[2]]))
+                                    np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]))
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():

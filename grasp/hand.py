@@ -28,6 +28,10 @@ PALM_HALF_THICKNESS_M = 0.0125
 # to 83%; banana 42% to 67%; seed 3, together with the thumb closing twice as fast).
 # The approach puts the object under it; the reward's Rp measures the distance to it.
 P_PG = np.array([0.045, 0.0, PALM_HALF_THICKNESS_M + 0.03])
+# How far out of the palm's centre the thumb's and the index's tips meet in the pinch posture:
+# the height of the pinch point (`controller.pinch_point_m` gives x and y; the approach aligns
+# only those).
+PINCH_DEPTH_M = PALM_HALF_THICKNESS_M + 0.053
 
 _R_CP = RotationMatrix.MakeXRotation(np.pi)  # carriage (world-aligned) to palm
 
