@@ -115,28 +115,25 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, nar
     # The 2.4 cm cylinder reaches 1.2-1.7 cm from its axis along the palm's axes, under the
     # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more.
     from grasp.objects import resolve_object
+
+    def landed(config):
+        grasp = make_grasp_diagram(config, resolve_object(name))
+        simulator = Simulator(grasp.diagram)
+        context = simulator.get_mutable_context()
+        grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
+        simulator.AdvanceTo(3.0)
+        return grasp.diagram.GetOutputPort("state").Eval(context)
+
     config.scene.object = name
     config.scene.palm_start_xyz_m = [0.0, 0.0, 0.3]
-    source = resolve_object(name)
-    grasp = make_grasp_diagram(config, source)
-    simulator = Simulator(grasp.diagram)
-    context = simulator.get_mutable_context()
-    grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
-    simulator.AdvanceTo(3.0)
-    state = grasp.diagram.GetOutputPort("state").Eval(context)
+    state = landed(config)
     under = config.controller.pinch_point_m if narrow else hand.P_PG[:2]
     np.testing.assert_allclose(state[:2], under, atol=0.003)
     gap = state[STATE_NAMES.index("gap_PO_z")]
     assert gap == pytest.approx(hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m,
                                 abs=0.003)
     config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object
-    grasp = make_grasp_diagram(config, source)
-    simulator = Simulator(grasp.diagram)
-    context = simulator.get_mutable_context()
-    grasp.diagram.GetInputPort("action").FixValue(context, [actions.action_index("approach")])
-    simulator.AdvanceTo(3.0)
-    np.testing.assert_allclose(grasp.diagram.GetOutputPort("state").Eval(context)[:2],
-                               hand.P_PG[:2], atol=0.003)
+    np.testing.assert_allclose(landed(config)[:2], hand.P_PG[:2], atol=0.003)
 
 
 def _palm_above_landing_after_approach(config, seconds):
