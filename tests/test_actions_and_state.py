@@ -270,3 +270,17 @@ def test_the_palm_frame_formula_is_the_model_at_any_wrist_angle(config, wrist):
                                atol=1e-8)  # the SDF writes π to 9 digits
     # Counter-clockwise from above for a positive angle: x_P turns from +x_W toward +y_W.
     assert np.sign(X_WP.rotation().matrix()[1, 0]) == np.sign(np.sin(wrist))
+
+
+def test_the_fingertip_pinch_config_carries_the_shipped_rules_but_its_landing_window():
+    # tip_pinch.yaml repeats the rules list (a YAML list replaces the default's): it must stay
+    # the shipped one, the narrow upright's landing window moved with its pinch point.
+    from pathlib import Path
+
+    from grasp.config import load_config
+    shipped = load_config().learner.strategies
+    tip = load_config(Path(__file__).parents[1] / "grasp/configs/tip_pinch.yaml")
+    moved = [rule for rule, ours in zip(tip.learner.strategies, shipped) if rule != ours]
+    assert len(tip.learner.strategies) == len(shipped) and len(moved) == 1
+    x = tip.controller.pinch_point_m[0]
+    assert f"p_PO_x > {x - 0.01:.3f} and p_PO_x < {x + 0.01:.3f}" in moved[0].where
