@@ -252,12 +252,22 @@ def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name
         assert ACTION_NAMES[rules.greedy(state)] == chosen, (name, gap)
 
 
+def rules_trial(config, grasp):
+    """One trial of the rules alone on the first development draw (seed 1001), the judge's
+    lift and shake without the standard test: its record."""
+    from grasp.evaluation import JudgeSettings, make_policy, run_trial
+
+    return run_trial(grasp, Simulator(grasp.diagram), make_policy("rules", config),
+                     trial_draws(1001, 1, config.evaluation)[0], config.evaluation, seed=1001,
+                     judge_settings=JudgeSettings(standard_push_time_s=0.0))
+
+
 def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted():
     # The 2.4 cm cylinder, 15 cm tall: under the grasp centre the closing fingers pushed its
     # top over toward the wrist (rules and scripted grasp, 0 of 10 development trials lifted);
     # under the pinch point, pinched, it is lifted.
     from grasp.actions import ACTION_NAMES
-    from grasp.evaluation import JudgeSettings, make_policy, run_trial
+    from grasp.evaluation import make_policy
     from grasp.state import STATE_NAMES
 
     config = load_config()
@@ -277,11 +287,7 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
         assert state[STATE_NAMES.index("e_PO_x")] < config.controller.narrow_reach_m
         assert ACTION_NAMES[rules.greedy(state)] == chosen, gap
     # A whole trial of the rules alone: the first development draw.
-    policy = make_policy("rules", config)
-    simulator = Simulator(grasp.diagram)
-    draw = trial_draws(1001, 1, config.evaluation)[0]
-    record = run_trial(grasp, simulator, policy, draw, config.evaluation, seed=1001,
-                       judge_settings=JudgeSettings(standard_push_time_s=0.0))
+    record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"], record
 
 
@@ -309,15 +315,11 @@ def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
     # pinch meets it (development draw 0).
     from pathlib import Path
 
-    from grasp.evaluation import JudgeSettings, make_policy, run_trial
-
     path = tmp_path / "marker.sdf"
     path.write_text(MARKER_SDF)
     config = load_config(config_path and Path(__file__).parents[1] / config_path)
     source = resolve_object(str(path))
     grasp = make_grasp_diagram(config, source)
-    record = run_trial(grasp, Simulator(grasp.diagram), make_policy("rules", config),
-                       trial_draws(1001, 1, config.evaluation)[0], config.evaluation, seed=1001,
-                       judge_settings=JudgeSettings(standard_push_time_s=0.0))
+    record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
     assert (record["segments_in_contact"] > 0) is lifted
