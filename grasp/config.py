@@ -67,6 +67,9 @@ class ControllerConfig:
         kp=3000.0, damping_ratio=1.0, ki_per_s=4.0))
     wrist: GainsConfig = field(default_factory=lambda: GainsConfig(kp=20.0, damping_ratio=1.0))
     finger: GainsConfig = field(default_factory=lambda: GainsConfig(kp=3.0, damping_ratio=1.0))
+    # The thumb opposes all four fingers in a wrap: at the fingers' gains the four closing on
+    # a can's far side pushed it past the thumb toward the wrist (README, "How hard it grips").
+    thumb: GainsConfig = field(default_factory=lambda: GainsConfig(kp=8.0, damping_ratio=1.0))
     palm_speed_m_per_s: float = 0.12
     wrist_speed_rad_per_s: float = 1.5
     finger_speed_rad_per_s: float = 3.0
@@ -375,7 +378,7 @@ def validate(config: GraspConfig) -> GraspConfig:
     if c.control_period_s < config.plant.time_step:
         raise ConfigError("controller.control_period_s must be at least plant.time_step, got "
                           f"{c.control_period_s} < {config.plant.time_step}")
-    for group in ("palm", "wrist", "finger"):
+    for group in ("palm", "wrist", "finger", "thumb"):
         gains = getattr(c, group)
         _check_positive(f"controller.{group}.kp", gains.kp)
         _check_positive(f"controller.{group}.damping_ratio", gains.damping_ratio)

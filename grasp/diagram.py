@@ -342,6 +342,8 @@ def _set_gains(plant, config: GraspConfig, joints, actuators):
             gains = c.palm
         elif joint.name() == "wrist_yaw":
             gains = c.wrist
+        elif joint.name().startswith("thumb"):
+            gains = c.thumb
         else:
             gains = c.finger
         m = mass_matrix[joint.velocity_start(), joint.velocity_start()]

@@ -9,6 +9,7 @@ controller:
   palm: {kp: 3000.0, damping_ratio: 1.0, ki_per_s: 4.0}
   wrist: {kp: 20.0, damping_ratio: 1.0, ki_per_s: 0.0}
   finger: {kp: 3.0, damping_ratio: 1.0, ki_per_s: 0.0}  # the firm grip (README, "How hard it grips")
+  thumb: {kp: 8.0, damping_ratio: 1.0, ki_per_s: 0.0}  # it opposes the four fingers
   palm_speed_m_per_s: 0.12
   wrist_speed_rad_per_s: 1.5
   finger_speed_rad_per_s: 3.0
