@@ -31,9 +31,9 @@ def test_scripted_grasp_lifts_and_holds(name, yaw):
     assert summary["clearance_m"] >= 0.05, "lifted at least 5 cm off the table"
     assert summary["slip_m"] < 0.01, "under 1 cm of slip relative to the palm"
     assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
-    # The firm grip presses up to 60 N with one part (the mug's little finger); at the hand's
-    # and the object's 50,000 N/m in series (25,000 N/m) point contact sinks 2.4 mm there.
-    assert summary["max_object_depth_m"] <= 0.0025  # measured: 2.36 mm on the mug at yaw 0
+    # The firm grip presses up to 61 N with one part (the mug's thumb); at the hand's and the
+    # object's 50,000 N/m in series (25,000 N/m) point contact sinks 2.4 mm there.
+    assert summary["max_object_depth_m"] <= 0.003  # measured: 2.67 mm on the mug at yaw 0
     assert summary["max_table_depth_m"] <= 0.002
     # The thumb and another digit press on it through the hold.
     pressing = summary["pressing_N"]
@@ -87,13 +87,15 @@ def test_one_configuration_gives_one_result():
     np.testing.assert_array_equal(a.samples[-1].p_PO_m, b.samples[-1].p_PO_m)
 
 
-def test_the_soft_grip_changes_only_the_finger_gains_and_squeezes_less():
+def test_the_soft_grip_changes_only_the_digit_gains_and_squeezes_less():
     from grasp.config import CONFIG_DIR
 
     path = CONFIG_DIR / "soft_grip.yaml"
     soft, shipped = load_config(path), load_config()
     assert 3 * soft.controller.finger.kp == shipped.controller.finger.kp
+    assert soft.controller.thumb.kp == soft.controller.finger.kp  # every digit alike, as it was
     soft.controller.finger = shipped.controller.finger
+    soft.controller.thumb = shipped.controller.thumb
     assert repr(soft.plant) == repr(shipped.plant)  # a bound struct, compared by its fields
     soft.plant = shipped.plant
     assert soft == shipped
@@ -101,4 +103,19 @@ def test_the_soft_grip_changes_only_the_finger_gains_and_squeezes_less():
     # again as the soft one.
     pressing = [held_grasp_summary(scripted_grasp("box", config_path=p))["pressing_N"]["thumb"]
                 for p in (path, None)]
-    assert pressing[1] > 1.5 * pressing[0]  # measured: 26.0 N against 10.2 N
+    assert pressing[1] > 1.5 * pressing[0]  # measured: 44.7 N against 10.2 N (26.0 N evenly)
+
+
+@pytest.mark.parametrize("config_name", [None, "even_thumb.yaml", "soft_grip.yaml"])
+def test_the_thumb_servos_take_the_thumb_gains_and_the_fingers_theirs(config_name):
+    from grasp import hand
+    from grasp.config import CONFIG_DIR
+
+    config = load_config(config_name and CONFIG_DIR / config_name)
+    grasp = make_grasp_diagram(config)
+    c = config.controller
+    for name in hand.DIGIT_JOINTS:
+        gains = grasp.plant.GetJointActuatorByName(name).get_controller_gains()
+        assert gains.p == (c.thumb.kp if name.startswith("thumb") else c.finger.kp), name
+    assert (c.thumb.kp, c.finger.kp) == {None: (8.0, 3.0), "even_thumb.yaml": (3.0, 3.0),
+                                         "soft_grip.yaml": (1.0, 1.0)}[config_name]

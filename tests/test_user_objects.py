@@ -197,9 +197,9 @@ def test_a_mesh_object_is_grasped_and_lifted():
     summary = held_grasp_summary(run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP)))
     assert summary["clearance_m"] >= 0.05 and summary["slip_m"] < 0.01
     assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
-    # The hull holds the capsules out: under the firm grip they sink 3.0 mm (measured), far
-    # from the 8.5 mm of a capsule's radius.
-    assert summary["max_object_depth_m"] <= 0.0035
+    # The hull holds the capsules out: under the firm grip they sink 3.9 mm (measured; 3.0
+    # with the even thumb), far from the 8.5 mm of a capsule's radius.
+    assert summary["max_object_depth_m"] <= 0.0045
 
 
 def test_eval_objects_writes_a_json_per_object_and_refuses_to_overwrite(tmp_path):
@@ -323,3 +323,23 @@ def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
     record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
     assert (record["segments_in_contact"] > 0) is lifted
+
+
+# A soda can as a user writes it: 6.2 cm across, 12 cm tall, 350 g, no drake: tags.
+SODA_SDF = user_sdf(cylinder(0.031, 0.12), mass=0.35, inertia=(5.04e-4, 5.04e-4, 1.68e-4))
+
+
+@pytest.mark.parametrize("config_path, held", [("grasp/configs/even_thumb.yaml", False),
+                                               (None, True)])
+def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_path, held):
+    # Development draw 0 (hand-object friction 0.61): with the thumb's servos as stiff as the
+    # fingers' the four fingers closing on the can's far side push it past the thumb toward
+    # the wrist and it is not lifted; with the shipped thumb it is lifted and held through the
+    # pushes.
+    from pathlib import Path
+
+    config = load_config(config_path and Path(__file__).parents[1] / config_path)
+    grasp = make_grasp_diagram(config, resolve_object(write("soda", SODA_SDF)))
+    record = rules_trial(config, grasp)
+    assert record["error"] is None
+    assert record["lift_success"] is held and record["shake_success"] is held, record

@@ -5,6 +5,9 @@
 #   grasp eval --config grasp/configs/tip_pinch.yaml ...
 # It changes training too (exploration tries the pinch on the box): README, "The test set".
 controller:
+  # Tip to tip the thumb opposes the index alone: at the shipped 8 N·m/rad it pushed a 1.6 cm
+  # marker out of the pinch (README, "The test set"), so here it keeps the fingers' gains.
+  thumb: {kp: 3.0, damping_ratio: 1.0, ki_per_s: 0.0}
   pinch_point_m: [0.019, -0.0366]
   postures:
     pinch:
