@@ -90,12 +90,11 @@ def test_approach_brings_the_grasp_centre_over_the_object(config):
     assert abs(box_top_in_P - expected) < 0.003
 
 
-@pytest.mark.parametrize("config_path", [None, "grasp/configs/tip_pinch.yaml"])
-def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch(config_path):
-    from pathlib import Path
+@pytest.mark.parametrize("config_name", [None, "tip_pinch.yaml"])
+def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch(config_name):
+    from grasp.config import CONFIG_DIR, load_config
 
-    from grasp.config import load_config
-    config = load_config(config_path and Path(__file__).parents[1] / config_path)
+    config = load_config(config_name and CONFIG_DIR / config_name)
     grasp = make_grasp_diagram(config)
     plant = grasp.plant
     context = plant.CreateDefaultContext()
@@ -275,11 +274,10 @@ def test_the_palm_frame_formula_is_the_model_at_any_wrist_angle(config, wrist):
 def test_the_fingertip_pinch_config_carries_the_shipped_rules_but_its_landing_window():
     # tip_pinch.yaml repeats the rules list (a YAML list replaces the default's): it must stay
     # the shipped one, the narrow upright's landing window moved with its pinch point.
-    from pathlib import Path
+    from grasp.config import CONFIG_DIR, load_config
 
-    from grasp.config import load_config
     shipped = load_config().learner.strategies
-    tip = load_config(Path(__file__).parents[1] / "grasp/configs/tip_pinch.yaml")
+    tip = load_config(CONFIG_DIR / "tip_pinch.yaml")
     moved = [rule for rule, ours in zip(tip.learner.strategies, shipped) if rule != ours]
     assert len(tip.learner.strategies) == len(shipped) and len(moved) == 1
     x = tip.controller.pinch_point_m[0]

@@ -291,35 +291,25 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
     assert record["error"] is None and record["lift_success"], record
 
 
-MARKER_SDF = """<?xml version="1.0"?>
-<sdf version="1.9">
-  <model name="marker">
-    <link name="marker">
-      <inertial><mass>0.02</mass>
-        <inertia><ixx>2.85e-05</ixx><iyy>2.85e-05</iyy><izz>6.4e-07</izz>
-          <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
-      <collision name="c"><geometry><cylinder><radius>0.008</radius><length>0.13</length>
-        </cylinder></geometry></collision>
-    </link>
-  </model>
-</sdf>
-"""
+# A marker as a user writes it: 1.6 cm across, 13 cm tall, 20 g, no drake: tags.
+MARKER_SDF = user_sdf(cylinder(0.008, 0.13), mass=0.02, inertia=(2.85e-5, 2.85e-5, 6.4e-7))
 
 
-@pytest.mark.parametrize("config_path, lifted", [(None, False),
-                                                 ("grasp/configs/tip_pinch.yaml", True)])
+def shipped_config(name):
+    """The defaults, read over with grasp/configs/<name> where a name is given."""
+    from grasp.config import CONFIG_DIR
+
+    return load_config(name and CONFIG_DIR / name)
+
+
+@pytest.mark.parametrize("config_name, lifted", [(None, False), ("tip_pinch.yaml", True)])
 def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
-        tmp_path, config_path, lifted):
+        write, config_name, lifted):
     # A marker 1.6 cm across, 13 cm tall, as a user writes it (no drake: tags): the shipped
     # pinch stops the thumb's tip 9 mm from the pinch point and never touches it; the fingertip
     # pinch meets it (development draw 0).
-    from pathlib import Path
-
-    path = tmp_path / "marker.sdf"
-    path.write_text(MARKER_SDF)
-    config = load_config(config_path and Path(__file__).parents[1] / config_path)
-    source = resolve_object(str(path))
-    grasp = make_grasp_diagram(config, source)
+    config = shipped_config(config_name)
+    grasp = make_grasp_diagram(config, resolve_object(write("marker", MARKER_SDF)))
     record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
     assert (record["segments_in_contact"] > 0) is lifted
@@ -329,16 +319,13 @@ def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
 SODA_SDF = user_sdf(cylinder(0.031, 0.12), mass=0.35, inertia=(5.04e-4, 5.04e-4, 1.68e-4))
 
 
-@pytest.mark.parametrize("config_path, held", [("grasp/configs/even_thumb.yaml", False),
-                                               (None, True)])
-def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_path, held):
+@pytest.mark.parametrize("config_name, held", [("even_thumb.yaml", False), (None, True)])
+def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_name, held):
     # Development draw 0 (hand-object friction 0.61): with the thumb's servos as stiff as the
     # fingers' the four fingers closing on the can's far side push it past the thumb toward
     # the wrist and it is not lifted; with the shipped thumb it is lifted and held through the
     # pushes.
-    from pathlib import Path
-
-    config = load_config(config_path and Path(__file__).parents[1] / config_path)
+    config = shipped_config(config_name)
     grasp = make_grasp_diagram(config, resolve_object(write("soda", SODA_SDF)))
     record = rules_trial(config, grasp)
     assert record["error"] is None
