@@ -15,7 +15,10 @@ nearest the origin has normal u and offset b; if no wrench reaches beyond b alon
 support function h(u) = max_i w_i·u equals b), that plane also supports the whole hull P, and
 since the ball of radius b fits in Q ⊂ P, epsilon is exactly b. Otherwise the support points of
 the nearest facets are added to Q and the step repeats. Q ends up with a small fraction of P's
-vertices and facets. `hull_epsilon` is the plain full-hull evaluation it is tested against.
+vertices and facets. Q is built with Qhull's pre-merging off ("Q0"), about twice as fast on
+these hulls as its default exact pre-merges; a round Qhull refuses that way (coplanar wrenches
+it cannot triangulate unmerged) is built again with the default merging. `hull_epsilon` is
+the plain full-hull evaluation it is tested against.
 """
 
 import numpy as np
@@ -139,9 +142,17 @@ def _full_hull_epsilon(points) -> float:
 
 # Start directions: the 6 axes and the negative diagonal, a simplex about the origin.
 _START_DIRECTIONS = np.vstack([np.eye(6), -np.ones((1, 6)) / np.sqrt(6)])
+_UNMERGED = "Qt Q0"  # triangulated output, no pre-merging
 
 
-def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
+def _inner_hull(points) -> ConvexHull:
+    try:
+        return ConvexHull(points, qhull_options=_UNMERGED)
+    except QhullError:
+        return ConvexHull(points)  # the default options merge what Q0 could not triangulate
+
+
+def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
     """Epsilon by growing an inner hull until its nearest facet supports the whole hull."""
     points = _usable(np.asarray(wrenches, dtype=float))
     if points is None:
@@ -155,7 +166,7 @@ def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
     # add_points) can meet an internal error (qh_matchdupridge) outside scipy's error guard,
     # and Qhull then exits the whole process (status 7; a test holds such a wrench set).
     try:
-        hull = ConvexHull(points[in_hull])
+        hull = _inner_hull(points[in_hull])
         while True:
             equations = hull.equations
             offsets = -equations[:, 6]
@@ -172,7 +183,7 @@ def support_epsilon(wrenches, *, batch=16, tol=1e-12) -> float:
                 # The nearest facet's plane supports the whole hull: epsilon is its offset.
                 return float(max(offsets[nearest[0]], 0.0))
             in_hull[new] = True
-            hull = ConvexHull(points[in_hull])
+            hull = _inner_hull(points[in_hull])
     except QhullError:
         return _full_hull_epsilon(points)
 

@@ -160,3 +160,34 @@ def test_a_wrench_set_that_made_incremental_qhull_exit_the_process():
     assert done.returncode == 0, done.stderr
     support, full = map(float, done.stdout.split())
     assert support == full == 0.0
+
+
+def test_a_round_qhull_refuses_unmerged_is_built_with_merging(monkeypatch):
+    # The inner hulls are built without pre-merging ("Q0"), which Qhull refuses for some
+    # coplanar wrench sets (each contact's pyramid edges lie in one plane); those rounds are
+    # built again, the same points, with the default merging, and the value stays the full
+    # hull's.
+    import grasp.quality as quality
+    from scipy.spatial import QhullError
+    real_hull, refused, merged = quality.ConvexHull, [], []
+
+    def watched_hull(points, qhull_options=None):
+        if qhull_options is None:
+            merged.append(len(points))
+        try:
+            return real_hull(points, qhull_options=qhull_options)
+        except QhullError:
+            if qhull_options == quality._UNMERGED:
+                refused.append(len(points))
+            raise
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        points, normals, center, mu = random_contacts(rng, 10)
+        wrenches, _ = primitive_wrenches(points, normals, center, mu)
+        with monkeypatch.context() as patch:
+            patch.setattr(quality, "ConvexHull", watched_hull)
+            epsilon = ferrari_canny(points, normals, center, mu)
+        assert epsilon == pytest.approx(hull_epsilon(wrenches), abs=1e-9)
+    assert refused  # the merged rebuild was exercised, on the refused rounds' points alone
+    assert merged == refused and max(merged) < 80
