@@ -153,7 +153,10 @@ def _inner_hull(points) -> ConvexHull:
 
 
 def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
-    """Epsilon by growing an inner hull until its nearest facet supports the whole hull."""
+    """Epsilon by growing an inner hull until its nearest facet supports the whole hull.
+
+    Each round adds the support points of its `batch` nearest facets (8: fewer points join Q
+    than with 16 and real grasps' rounds ran faster; README, "Speed")."""
     points = _usable(np.asarray(wrenches, dtype=float))
     if points is None:
         return 0.0
