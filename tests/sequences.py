@@ -3,9 +3,14 @@ sequence of basis actions: the start of the tests that judge or probe a made gra
 
 from pydrake.systems.analysis import Simulator
 
-from grasp.config import load_config
+from grasp.config import CONFIG_DIR, load_config
 from grasp.diagram import make_grasp_diagram
 from grasp.simulate import parse_action_sequence, run_sequence
+
+
+def shipped_config(name=None):
+    """The defaults, read over with grasp/configs/<name> where a name is given."""
+    return load_config(name and CONFIG_DIR / name)
 
 
 def run_on_diagram(sequence, config_path=None, **scene):

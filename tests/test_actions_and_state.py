@@ -92,9 +92,9 @@ def test_approach_brings_the_grasp_centre_over_the_object(config):
 
 @pytest.mark.parametrize("config_name", [None, "tip_pinch.yaml"])
 def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch(config_name):
-    from grasp.config import CONFIG_DIR, load_config
+    from sequences import shipped_config
 
-    config = load_config(config_name and CONFIG_DIR / config_name)
+    config = shipped_config(config_name)
     grasp = make_grasp_diagram(config)
     plant = grasp.plant
     context = plant.CreateDefaultContext()

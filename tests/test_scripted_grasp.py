@@ -109,9 +109,9 @@ def test_the_soft_grip_changes_only_the_digit_gains_and_squeezes_less():
 @pytest.mark.parametrize("config_name", [None, "even_thumb.yaml", "soft_grip.yaml"])
 def test_the_thumb_servos_take_the_thumb_gains_and_the_fingers_theirs(config_name):
     from grasp import hand
-    from grasp.config import CONFIG_DIR
+    from sequences import shipped_config
 
-    config = load_config(config_name and CONFIG_DIR / config_name)
+    config = shipped_config(config_name)
     grasp = make_grasp_diagram(config)
     c = config.controller
     for name in hand.DIGIT_JOINTS:

@@ -13,6 +13,7 @@ from grasp.evaluation import trial_draws, trial_start
 from grasp.model_generator import OBJECT_CONTACT
 from grasp.objects import ObjectModelError, resolve_object
 from grasp.state import object_motion
+from sequences import shipped_config
 
 INERTIA = ("<inertia><ixx>{ixx}</ixx><iyy>{iyy}</iyy><izz>{izz}</izz><ixy>0</ixy><ixz>0</ixz>"
            "<iyz>0</iyz></inertia>")
@@ -293,13 +294,6 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
 
 # A marker as a user writes it: 1.6 cm across, 13 cm tall, 20 g, no drake: tags.
 MARKER_SDF = user_sdf(cylinder(0.008, 0.13), mass=0.02, inertia=(2.85e-5, 2.85e-5, 6.4e-7))
-
-
-def shipped_config(name):
-    """The defaults, read over with grasp/configs/<name> where a name is given."""
-    from grasp.config import CONFIG_DIR
-
-    return load_config(name and CONFIG_DIR / name)
 
 
 @pytest.mark.parametrize("config_name, lifted", [(None, False), ("tip_pinch.yaml", True)])
