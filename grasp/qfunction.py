@@ -48,6 +48,7 @@ class QFunction:
         compared = np.isfinite(self.scales)
         # The dimensions compared, as indices; None when all are (no copy at each look-up).
         self._compared = None if compared.all() else np.flatnonzero(compared)
+        self._compared_scales = self.scales[compared]
         if not novelty_threshold > 0:
             raise ValueError(f"novelty threshold must be positive, got {novelty_threshold}")
         self.novelty_threshold = float(novelty_threshold)
@@ -123,7 +124,7 @@ class QFunction:
             raise ValueError("state contains NaN or infinite values")
         if self._compared is None:
             return state / self.scales
-        return state[self._compared] / self.scales[self._compared]
+        return state[self._compared] / self._compared_scales
 
     def nearest(self, state):
         """(index, scaled distance) of the nearest stored state; (-1, inf) when empty."""
@@ -156,7 +157,8 @@ class QFunction:
             _, found = self._tree.query(x, k=min(k, self._tree_size),
                                         distance_upper_bound=_widened(within))
             candidates = np.atleast_1d(found)
-            candidates = candidates[candidates < self._tree_size]  # the size marks "none"
+            if candidates[-1] == self._tree_size:  # the size marks "none", found last
+                candidates = candidates[candidates < self._tree_size]
         else:
             candidates = np.zeros(0, dtype=np.intp)
         if self._tree_size < self._size:
@@ -168,14 +170,17 @@ class QFunction:
         # what the unbroken run read from its tree and its newer states. (This is
         # np.linalg.norm's own sum, without its overhead.)
         candidates.sort()
-        difference = self._scaled[candidates] - x
-        distances = np.sqrt(np.add.reduce(difference * difference, axis=1))
+        difference = self._scaled.take(candidates, axis=0)
+        difference -= x
+        difference *= difference
+        distances = np.sqrt(np.add.reduce(difference, axis=1))
         order = np.argsort(distances, kind="stable")[:k]
-        indices, distances = candidates[order], distances[order]
+        indices, distances = candidates.take(order), distances.take(order)
         if within < np.inf:
-            near = distances <= within
-            if not near.all():
-                indices, distances = indices[near], distances[near]
+            # Nearest first: those within reach are a prefix.
+            near = int(np.searchsorted(distances, within, side="right"))
+            if near < len(distances):
+                indices, distances = indices[:near], distances[:near]
         return indices, distances
 
     def _kernel_values(self, state):
@@ -188,11 +193,15 @@ class QFunction:
             return np.full(len(self.action_names), self.initial_value), \
                 np.zeros(len(self.action_names))
         kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)[:, None]
-        weights = kernel * self._visits[indices]
-        total = weights.sum(axis=0)
-        learned = self._values[indices] - self._bonus[indices]
+        weights = kernel * self._visits.take(indices, axis=0)
+        total = np.add.reduce(weights, axis=0)
+        learned = self._values.take(indices, axis=0)
+        learned -= self._bonus.take(indices, axis=0)
+        learned *= weights
         tried = total > 0
-        average = (weights * learned).sum(axis=0) / np.where(tried, total, 1.0)
+        if tried.all():
+            return np.add.reduce(learned, axis=0) / total, total
+        average = np.add.reduce(learned, axis=0) / np.where(tried, total, 1.0)
         return np.where(tried, average, self.initial_value), total
 
     def tries(self, index, state):
