@@ -13,7 +13,7 @@ from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
 from grasp.qfunction import QFunction
 from grasp.reward import TERM_NAMES
-from grasp.state import STATE_SIZE
+from grasp.state import STATE_NAMES, STATE_SIZE
 from grasp.training import EpisodeResult, TrainingWorld, apply_episode, make_qfunction, train
 
 
@@ -167,10 +167,44 @@ def test_learned_values_reach_only_so_far_and_the_rules_speak_beyond(tmp_path):
 def test_bad_rules_are_refused_with_the_name():
     with pytest.raises(StrategyError, match="unknown state variable 'height'"):
         parse_rule("height < 0.1", "close", 1.0)
+    with pytest.raises(StrategyError, match="unknown state variable 'width'"):
+        parse_rule("e_PO_x > width + 0.01", "close", 1.0)
     with pytest.raises(StrategyError, match="unknown action 'squeeze'"):
         parse_rule("p_PO_z < 0.1", "squeeze", 1.0)
-    with pytest.raises(StrategyError, match="is not"):
-        parse_rule("p_PO_z ~ 0.1", "close", 1.0)
+    for bad in ("p_PO_z ~ 0.1", "e_PO_x > e_PO_y * 2", "e_PO_x > e_PO_y +",
+                "e_PO_x > e_PO_y + 0.1 + 0.2"):
+        with pytest.raises(StrategyError, match="is not"):
+            parse_rule(bad, "close", 1.0)
+
+
+def test_a_rule_compares_two_state_variables():
+    """`x <op> y + c`: worked on a rod-like state reaching 10 cm along the fingers, 1 cm
+    across them, 3 cm toward the wrist."""
+    state = np.zeros(STATE_SIZE)
+    state[STATE_NAMES.index("e_PO_x")], state[STATE_NAMES.index("e_PO_y")] = 0.10, 0.01
+    state[STATE_NAMES.index("p_PO_x")] = -0.03
+    cases = {"e_PO_x > e_PO_y + 0.03": True,      # 0.10 > 0.04
+             "e_PO_x > e_PO_y + 0.1": False,      # 0.10 > 0.11
+             "e_PO_y < e_PO_x - 0.05": True,      # 0.01 < 0.05
+             "e_PO_y < e_PO_x-0.095": False,      # 0.01 < 0.005
+             "e_PO_y >= e_PO_y": True,
+             "p_PO_x > e_PO_y": False,            # -0.03 > 0.01
+             "abs(p_PO_x) > e_PO_y": True,        # 0.03 > 0.01
+             "e_PO_y < abs(p_PO_x) - 0.01": True,  # 0.01 < 0.02
+             "e_PO_x > e_PO_y and p_PO_x < -0.02": True,
+             "e_PO_x > e_PO_y and p_PO_x < -0.04": False}
+    for where, holds in cases.items():
+        assert parse_rule(where, "turn_ccw", 1.0).holds(state) is holds, where
+    # Injected, it changes the stored states where it holds and no other.
+    q = make_qfunction(load_config())
+    across = state.copy()  # the rod turned across the fingers, and stored apart (p_PO_x)
+    across[STATE_NAMES.index("e_PO_x")], across[STATE_NAMES.index("e_PO_y")] = 0.01, 0.10
+    across[STATE_NAMES.index("p_PO_x")] = 0.05
+    (i, _), (j, _) = q.index_for(state), q.index_for(across)
+    assert i != j
+    assert q.inject(parse_rule("e_PO_x > e_PO_y + 0.03", "turn_ccw", 7.0)) == 1
+    turn = action_index("turn_ccw")
+    assert q.values[i, turn] == 7.0 and q.values[j, turn] == 0.0
 
 
 def first_grasp(q_config, tmp_path, name):
