@@ -264,7 +264,7 @@ def _eval(args):
     import json
 
     from grasp.atomic import write_atomically
-    from grasp.evaluation import evaluate, make_policy
+    from grasp.evaluation import evaluate, failures_text, make_policy
 
     if args.objects:
         config = _apply_parallel(args, load_config(args.config))
@@ -289,6 +289,8 @@ def _eval(args):
           f"{result['lift_ci95'][1]:.0%}), shake {result['shake_success_rate']:.0%} (95% "
           f"{result['shake_ci95'][0]:.0%}–{result['shake_ci95'][1]:.0%}){_standard(result)} "
           f"over {_plural(args.trials, 'trial')}, seed {args.seed}")
+    if result["failures"]:
+        print(f"why the failed trials failed: {failures_text(result)}")
     if args.json:
         write_atomically(args.json, json.dumps(result, indent=2) + "\n")
         print(f"wrote {args.json}")

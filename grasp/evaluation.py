@@ -610,6 +610,44 @@ def deepest_penetration_m(result) -> float:
                default=0.0)
 
 
+# Why a trial failed, read from its record, in the order the trial runs: the episode, the lift,
+# then the pushes (which stop at their first failure, so the worst shift and turn are the
+# failing sample's).
+FAILURES = ("failed with an error", "no finger on it", "no force closure",
+            "not held after the lift", "an error in the pushes", "turned in the grip",
+            "slid in the grip", "let go in a push")
+
+
+def failure(record, judge: JudgeSettings = JudgeSettings()):
+    """One of FAILURES for a failed trial's record, None for one that held through the shake."""
+    if not record["lift_success"]:
+        if record.get("error"):
+            return "failed with an error"
+        if record["epsilon_at_end"] > 0:
+            return "not held after the lift"
+        return "no force closure" if record["segments_in_contact"] else "no finger on it"
+    if record["shake_success"]:
+        return None
+    if record.get("error"):
+        return "an error in the pushes"
+    if record["worst_turn_rad"] > judge.max_turn_rad:
+        return "turned in the grip"
+    if record["worst_shift_m"] > judge.max_shift_m:
+        return "slid in the grip"
+    return "let go in a push"  # the object no longer held by the thumb and another digit
+
+
+def failures(records) -> dict:
+    """{reason: trials} over the failed trials, in FAILURES' order."""
+    reasons = [failure(r) for r in records]
+    return {reason: reasons.count(reason) for reason in FAILURES if reason in reasons}
+
+
+def failures_text(result) -> str:
+    """'3 no force closure, 1 turned in the grip', or '' when every trial held."""
+    return ", ".join(f"{n} {reason}" for reason, n in result.get("failures", {}).items())
+
+
 def summary_row(result) -> str:
     def rate(key):
         low, high = result[f"{key}_ci95"]
@@ -637,6 +675,9 @@ def summary_table(results) -> str:
         lines.append(f"{'mean':14s} lift {lift:4.0%}{'':11s} shake {shake:4.0%}{'':11s} "
                      f"{mean_standard}deepest "
                      f"{1000 * max(deepest_penetration_m(r) for r in results):4.1f} mm")
+    why = [f"  {r['object']:14s} {failures_text(r)}" for r in results if r.get("failures")]
+    if why:
+        lines += ["why the failed trials failed:"] + why
     return "\n".join(lines)
 
 
@@ -668,6 +709,7 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "standard_shake_ci95": list(wilson_interval(sum(judged), len(judged)))
             if judged else None,
             "failed_simulations": sum(1 for r in records if r.get("error")),
+            "failures": failures(records),
             "decision_period_s": acting.decision_period_s,
             "approach_speed_m_per_s": acting.controller.approach_speed_m_per_s,
             "ranges": ranges_out, "per_trial": records}

@@ -215,32 +215,63 @@ def _standard_shake(evaluation):
     return "–" if rate is None else _percent(rate, evaluation["standard_shake_ci95"])
 
 
+# The test set's targets (issue "Any object a user brings"): lift on every object and on
+# average, shake on average, and the deepest penetration.
+TEST_SET_TARGETS = {"lift_each": 0.7, "lift_mean": 0.9, "shake_mean": 0.8,
+                    "penetration_m": 0.002}
+
+
+def _marked(text, met):
+    return f"<span class='{'met' if met else 'missed'}'>{text}</span>"
+
+
 def _test_set_table(rows):
-    """The test set: per object, the learned and the scripted policy side by side."""
+    """The test set: per object, the learned and the scripted policy side by side, the learned
+    policy's figures marked against the targets, and why its failed trials failed."""
+    from grasp.evaluation import failures_text  # it imports Drake, which only this part needs
+
     by_object = {}
     for r in rows:
         by_object.setdefault(r["object"], {})[r["policy"]] = r
     policies = ("learned", "scripted")
+    t = TEST_SET_TARGETS
     lines = []
     for name, results in by_object.items():
-        cells = "".join(
-            f"<td>{_percent(results[p]['lift_success_rate'], results[p]['lift_ci95'])}</td>"
-            f"<td>{_percent(results[p]['shake_success_rate'], results[p]['shake_ci95'])}</td>"
-            if p in results else "<td>-</td><td>-</td>" for p in policies)
+        cells = []
+        for p in policies:
+            if p not in results:
+                cells.append("<td>-</td><td>-</td>")
+                continue
+            lift = _percent(results[p]["lift_success_rate"], results[p]["lift_ci95"])
+            if p == "learned":
+                lift = _marked(lift, results[p]["lift_success_rate"] >= t["lift_each"])
+            cells.append(f"<td>{lift}</td><td>"
+                         f"{_percent(results[p]['shake_success_rate'], results[p]['shake_ci95'])}"
+                         "</td>")
         deepest = max(r.get("deepest_penetration_m", 0.0) for r in results.values())
         trials = max(r["trials"] for r in results.values())
-        lines.append(f"<tr><td>{html.escape(name)}</td><td>{trials}</td>{cells}"
-                     f"<td>{1000 * deepest:.1f}</td></tr>")
+        learned = results.get("learned", {})
+        why = failures_text(learned)
+        lines.append(f"<tr><td>{html.escape(name)}</td><td>{trials}</td>{''.join(cells)}"
+                     f"<td>{_marked(f'{1000 * deepest:.1f}', deepest <= t['penetration_m'])}"
+                     f"</td><td>{html.escape(why) if 'failures' in learned else '-'}</td></tr>")
     means = []
     for p in policies:
         chosen = [r for r in rows if r["policy"] == p]
         for key in ("lift", "shake"):
-            means.append(f"<td>{np.mean([r[f'{key}_success_rate'] for r in chosen]):.0%}</td>"
-                         if chosen else "<td>-</td>")
-    lines.append(f"<tr><td><b>mean</b></td><td></td>{''.join(means)}<td></td></tr>")
+            if not chosen:
+                means.append("<td>-</td>")
+                continue
+            mean = np.mean([r[f"{key}_success_rate"] for r in chosen])
+            text = f"{mean:.0%}"
+            if p == "learned":
+                text = _marked(text, mean >= t[f"{key}_mean"])
+            means.append(f"<td>{text}</td>")
+    lines.append(f"<tr><td><b>mean</b></td><td></td>{''.join(means)}<td></td><td></td></tr>")
     return ("<table><tr><th>object</th><th>trials</th><th>learned lift</th>"
             "<th>learned shake</th><th>scripted lift</th><th>scripted shake</th>"
-            "<th>deepest penetration (mm)</th></tr>\n" + "\n".join(lines) + "\n</table>")
+            "<th>deepest penetration (mm)</th><th>why the learned policy's failed trials "
+            "failed</th></tr>\n" + "\n".join(lines) + "\n</table>")
 
 
 def _comparisons_table(comparisons):
@@ -290,8 +321,13 @@ def _test_set_section(rows):
     return ("<h2>The test set: objects never trained on</h2><p>The project's test objects "
             "(models/test_set), loaded as a user's SDF files are: the frozen learned policy and "
             "the scripted baseline, at rest, on the same draws (Wilson 95% intervals). "
-            "Targets: lift at least 90% on average and 70% on every object, shake at least "
-            "80% on average, at or above the scripted baseline, penetration at most 2 mm.</p>"
+            "Targets (marked on the learned policy's lifts and means, and on the deepest "
+            "penetration of either policy): lift at least 90% on average "
+            "and 70% on every object, shake at least 80% on average, at or above the scripted "
+            "baseline, penetration at most 2 mm. Why a trial failed is read from its record "
+            "(grasp.evaluation.failure): no finger on the object or no force closure at the "
+            "episode's end, not held after the lift, or in the pushes turned more than 15°, slid "
+            "more than 2 cm or let go.</p>"
             + _test_set_table(rows))
 
 

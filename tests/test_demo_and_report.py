@@ -96,6 +96,14 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     # Its targets are the lift, the shake and the depth: no standard test (the default).
     assert all(r["standard_shake_trials"] == 0 for r in summary["test_set"])
     assert "The test set: objects never trained on" in page and "<td>can</td>" in page
+    # Each object's failed trials are told why, from their records, on the page too.
+    from grasp.evaluation import failure, failures_text
+    learned_can = json.loads((demo_dir / "eval" / "test_set" / "learned_can.json").read_text())
+    (row,) = [r for r in summary["test_set"] if r["policy"] == "learned"]
+    reasons = [failure(r) for r in learned_can["per_trial"]]
+    assert sum(row["failures"].values()) == sum(reason is not None for reason in reasons)
+    assert "why the learned policy's failed trials failed" in page
+    assert f"<td>{failures_text(row)}</td>" in page
     for html_file in ("index.html", "box.html", "box_moving.html"):
         html_file = demo_dir / html_file
         text = html_file.read_text()

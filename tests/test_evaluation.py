@@ -355,6 +355,47 @@ def test_a_trial_that_raises_fails_alone_and_the_evaluation_goes_on():
     # With the standard test off, the failed trial is not counted as failing it.
     assert result["per_trial"][1]["standard_shake_success"] is None
     assert result["standard_shake_success_rate"] is None
+    # Why it failed is in the summary, beside the other trials' reasons (if any).
+    assert result["failures"].get("failed with an error") == 1
+    assert sum(result["failures"].values()) == sum(
+        not r["shake_success"] for r in result["per_trial"])
+
+
+def test_why_a_trial_failed_is_read_from_its_record_in_the_order_the_trial_runs():
+    from grasp.evaluation import failure, failures, failures_text, summary_table
+
+    held = dict(lift_success=True, shake_success=True, epsilon_at_end=0.05,
+                segments_in_contact=5, worst_turn_rad=0.1, worst_shift_m=0.01, error=None)
+
+    def record(**changes):
+        return dict(held, **changes)
+
+    dropped = dict(lift_success=False, shake_success=False)
+    cases = [(record(), None),
+             (record(**dropped, error="RuntimeError: x"), "failed with an error"),
+             (record(**dropped, epsilon_at_end=0.0, segments_in_contact=0), "no finger on it"),
+             (record(**dropped, epsilon_at_end=0.0), "no force closure"),
+             (record(**dropped), "not held after the lift"),  # grasped at the end
+             (record(shake_success=False, error="RuntimeError: y"), "an error in the pushes"),
+             # The judge's limits are 15° (0.262 rad) and 2 cm; a turn is told before a shift.
+             (record(shake_success=False, worst_turn_rad=0.27, worst_shift_m=0.03),
+              "turned in the grip"),
+             (record(shake_success=False, worst_shift_m=0.021), "slid in the grip"),
+             (record(shake_success=False), "let go in a push")]
+    for r, reason in cases:
+        assert failure(r) == reason, r
+    records = [r for r, _ in cases] + [record(**dropped)]
+    counted = failures(records)
+    assert counted["not held after the lift"] == 2 and sum(counted.values()) == 9
+    assert list(counted)[:2] == ["failed with an error", "no finger on it"]  # the trial's order
+    result = {"object": "thing", "failures": {"no force closure": 3, "turned in the grip": 1}}
+    assert failures_text(result) == "3 no force closure, 1 turned in the grip"
+    rows = [dict(object="thing", lift_success_rate=0.5, shake_success_rate=0.25,
+                 lift_ci95=[0.2, 0.8], shake_ci95=[0.1, 0.6], failed_simulations=0,
+                 per_trial=[], failures=result["failures"])]
+    table = summary_table(rows)
+    assert table.splitlines()[-2:] == ["why the failed trials failed:",
+                                       "  thing          3 no force closure, 1 turned in the grip"]
 
 
 class _TimedPolicy:
