@@ -215,8 +215,8 @@ def _standard_shake(evaluation):
     return "–" if rate is None else _percent(rate, evaluation["standard_shake_ci95"])
 
 
-# The test set's targets (issue "Any object a user brings"): lift on every object and on
-# average, shake on average, and the deepest penetration.
+# The test set's targets (README, "The test set and the new starts"): lift on every object
+# and on average, shake on average, and the deepest penetration.
 TEST_SET_TARGETS = {"lift_each": 0.7, "lift_mean": 0.9, "shake_mean": 0.8,
                     "penetration_m": 0.002}
 
