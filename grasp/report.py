@@ -187,12 +187,15 @@ def target_verdicts(evaluation, target):
             for key in ("lift", "shake") if target and target.get(key) is not None]
 
 
+def _marked(text, met):
+    return f"<span class='{'met' if met else 'missed'}'>{text}</span>"
+
+
 def _results_table(evaluations, targets):
     rows = []
     for e in evaluations:
         target = targets.get(e["policy"], {}).get(f"{e['object']}/{e['condition']}")
-        parts = [f"<span class='{'met' if ok else 'missed'}'>{key} ≥ {100 * rate:.0f}%: "
-                 f"{'met' if ok else 'MISSED'}</span>"
+        parts = [_marked(f"{key} ≥ {100 * rate:.0f}%: {'met' if ok else 'MISSED'}", ok)
                  for key, rate, ok in target_verdicts(e, target)]
         verdict = f"<td>{'; '.join(parts)}</td>"
         failed = f" ({e['failed_simulations']} failed)" if e.get("failed_simulations") else ""
@@ -219,10 +222,6 @@ def _standard_shake(evaluation):
 # and on average, shake on average, and the deepest penetration.
 TEST_SET_TARGETS = {"lift_each": 0.7, "lift_mean": 0.9, "shake_mean": 0.8,
                     "penetration_m": 0.002}
-
-
-def _marked(text, met):
-    return f"<span class='{'met' if met else 'missed'}'>{text}</span>"
 
 
 def _test_set_table(rows):
