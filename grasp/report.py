@@ -250,10 +250,10 @@ def _test_set_table(rows):
         deepest = max(r.get("deepest_penetration_m", 0.0) for r in results.values())
         trials = max(r["trials"] for r in results.values())
         learned = results.get("learned", {})
-        why = failures_text(learned)
+        why = html.escape(failures_text(learned)) if "failures" in learned else "-"
         lines.append(f"<tr><td>{html.escape(name)}</td><td>{trials}</td>{''.join(cells)}"
                      f"<td>{_marked(f'{1000 * deepest:.1f}', deepest <= t['penetration_m'])}"
-                     f"</td><td>{html.escape(why) if 'failures' in learned else '-'}</td></tr>")
+                     f"</td><td>{why}</td></tr>")
     means = []
     for p in policies:
         chosen = [r for r in rows if r["policy"] == p]
