@@ -123,6 +123,10 @@ class SceneConfig:
     # the same capsules and palm as compliant hydroelastic volumes against rigid-hydroelastic
     # objects; the plant runs hydroelastic_with_fallback, the table stays on point contact).
     hand_contact: str = "point"
+    # An object whose footprint is at least this many times as long as it is wide has its turn
+    # (the state's yaw_HO) read from its long axis, not from the axes its author drew
+    # (grasp.state.shape_turn); 0: always from its body frame.
+    elongated_ratio: float = 2.0
 
 
 @dataclass
@@ -452,6 +456,10 @@ def validate(config: GraspConfig) -> GraspConfig:
     if s.hand_contact not in HAND_CONTACT_MODELS:
         raise ConfigError(f"scene.hand_contact {s.hand_contact!r}: expected one of "
                           f"{', '.join(HAND_CONTACT_MODELS)}")
+    if not (math.isfinite(s.elongated_ratio) and (s.elongated_ratio == 0
+                                                  or s.elongated_ratio >= 1)):
+        raise ConfigError(f"scene.elongated_ratio must be 0 (never) or a number >= 1, got "
+                          f"{s.elongated_ratio!r}")
     return config
 
 

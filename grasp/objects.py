@@ -420,11 +420,9 @@ def _obb_corners_G(obb):
     return (X_GO.rotation().matrix() @ (_SIGNS * obb.half_width()).T).T + X_GO.translation()
 
 
-def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
-    """Corners (8 x 3, body frame) of a box that bounds the body's collision geometry.
-
-    The approach uses it to find the object's top from its pose.
-    """
+def collision_obb_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
+    """The corners (n x 3, body frame) of each collision geometry's own oriented bounding box
+    (a mesh's: of the convex hull Drake uses for it)."""
     inspector = scene_graph.model_inspector()
     points = []
     for geometry_id in plant.GetCollisionGeometriesForBody(body):
@@ -435,7 +433,16 @@ def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
         points.extend(X_BG.multiply(_obb_corners_G(obb).T).T)
     if not points:
         raise ObjectModelError(f"object body {body.name()!r} has no collision geometry")
-    points = np.array(points)
+    return np.array(points)
+
+
+def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
+    """Corners (8 x 3, body frame) of a box, along the body's axes, that bounds the body's
+    collision geometry.
+
+    The approach uses it to find the object's top from its pose.
+    """
+    points = collision_obb_corners(plant, scene_graph, body)
     lo, hi = points.min(axis=0), points.max(axis=0)
     return np.where(_SIGNS > 0, hi, lo)
 

@@ -4,6 +4,11 @@ Order (STATE_NAMES): the object's centre of mass p_PO (3, m) and its velocity re
 palm, expressed in P (3, m/s); the object's orientation as roll-pitch-yaw angles (3, rad) in the
 palm's heading frame H = Rz(wrist yaw), which is P turned face up: an object standing upright
 reads roll = pitch = 0 whatever the wrist does, and yaw_HO is its turn relative to the hand.
+The orientation is the object's body frame's, except for an elongated object (its footprint at
+least `scene.elongated_ratio` times as long as it is wide): its frame is turned about its z so
+that its y axis lies along the footprint's long axis (`shape_turn`), so that yaw_HO = 0 lays it
+across the fingers whichever way its author drew its axes (the shipped banana's frame is that
+one already).
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
@@ -19,10 +24,13 @@ read them for that; the nearest-neighbour look-up compares them only when
 `learner.scale_gap_m` and `learner.scale_extent_m` ask it to.
 """
 
+import math
+
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.framework import LeafSystem
+from scipy.spatial import ConvexHull, QhullError
 
 from grasp import hand
 
@@ -59,10 +67,50 @@ def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:
     return np.abs(R_PW.matrix()[:2] @ (np.asarray(corners_W) - p_WO).T).max(axis=1)
 
 
-def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
+# A long axis found within this of one of the body's axes is that axis: authors draw objects
+# along their axes, and the footprint's corners carry rounding.
+_AXIS_SNAP_RAD = math.radians(1.0)
+
+
+def shape_turn(points_B, elongated_ratio) -> float:
+    """The turn (rad, in (−π/2, π/2]) about the body's z from its y axis to the long axis of
+    its footprint (the points' projection on the body's xy plane), for a footprint at least
+    `elongated_ratio` times as long as its least width; 0 for a shorter one, and for a ratio
+    of 0 (never). The least width of a convex polygon lies across one of its edges: that edge
+    is the long axis."""
+    if not elongated_ratio:
+        return 0.0
+    xy = np.asarray(points_B, dtype=float)[:, :2]
+    try:
+        vertices = xy[ConvexHull(xy).vertices]
+    except QhullError:
+        return 0.0  # the footprint is a line or a point: no width to compare
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    lengths = np.linalg.norm(edges, axis=1)
+    directions = edges[lengths > 0] / lengths[lengths > 0, None]
+    normals = np.stack([-directions[:, 1], directions[:, 0]], axis=1)
+    widths = np.ptp(vertices @ normals.T, axis=0)
+    k = int(np.argmin(widths))
+    if np.ptp(vertices @ directions[k]) < elongated_ratio * widths[k]:
+        return 0.0
+    angle = math.atan2(directions[k, 1], directions[k, 0])
+    quarter = round(angle / (math.pi / 2))
+    if abs(angle - quarter * (math.pi / 2)) < _AXIS_SNAP_RAD:
+        angle = quarter * (math.pi / 2)
+    turn = angle - math.pi / 2
+    while turn <= -math.pi / 2:
+        turn += math.pi
+    while turn > math.pi / 2:
+        turn -= math.pi
+    return turn
+
+
+def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B,
+                shape_turn_rad=0.0) -> np.ndarray:
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
-    body frame."""
+    body frame, and `shape_turn_rad` the turn of the frame its orientation is read in
+    (`shape_turn`)."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
@@ -76,10 +124,11 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B) -> np.ndarray:
     corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
     extent = object_reach(R_PW, corners_W, p_WO)
+    R_WS = R_WO @ RotationMatrix.MakeZRotation(shape_turn_rad) if shape_turn_rad else R_WO
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
-        RollPitchYaw(RotationMatrix.MakeZRotation(-q[3]) @ R_WO).vector(),
+        RollPitchYaw(RotationMatrix.MakeZRotation(-q[3]) @ R_WS).vector(),
         q[_FLEXION],
         q[_ABDUCTION],
         [gap],
@@ -94,11 +143,12 @@ class GraspStateObserver(LeafSystem):
     never at every plant step.
     """
 
-    def __init__(self, p_BoBcm_B, corners_B):
+    def __init__(self, p_BoBcm_B, corners_B, shape_turn_rad=0.0):
         super().__init__()
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._corners_B = np.asarray(corners_B, dtype=float)
+        self._shape_turn_rad = float(shape_turn_rad)
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N)
         self._object_port = self.DeclareVectorInputPort(name="object_state",
                                                           size=FREE_BODY_STATE_SIZE)
@@ -107,4 +157,4 @@ class GraspStateObserver(LeafSystem):
     def _calc(self, context, output):
         output.SetFromVector(grasp_state(self._hand_port.Eval(context),
                                          self._object_port.Eval(context), self._p_BoBcm_B,
-                                         self._corners_B))
+                                         self._corners_B, self._shape_turn_rad))
