@@ -8,7 +8,7 @@ from pydrake.systems.analysis import Simulator
 
 from grasp import actions, hand
 from grasp.diagram import make_grasp_diagram
-from grasp.state import STATE_NAMES
+from grasp.state import STATE_NAMES, shape_turn
 
 J = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 FLEX = [J[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)]
@@ -282,3 +282,86 @@ def test_the_fingertip_pinch_config_carries_the_shipped_rules_but_its_landing_wi
     assert len(tip.learner.strategies) == len(shipped) and len(moved) == 1
     x = tip.controller.pinch_point_m[0]
     assert f"p_PO_x > {x - 0.01:.3f} and p_PO_x < {x + 0.01:.3f}" in moved[0].where
+
+
+def _rectangle(length, width, angle=0.0):
+    """The corners (x, y, z) of a length x width footprint whose long side lies at `angle`
+    from the body's x axis, 3 cm tall."""
+    c, s = np.cos(angle), np.sin(angle)
+    xy = [(sx * length / 2 * c - sy * width / 2 * s, sx * length / 2 * s + sy * width / 2 * c)
+          for sx in (-1, 1) for sy in (-1, 1)]
+    return np.array([(x, y, z) for x, y in xy for z in (0.0, 0.03)])
+
+
+def test_shape_turn_reads_the_long_axis_of_a_footprint():
+    # The turn from the body's y axis to the long axis, in (−π/2, π/2]: a 20 x 5 cm bar along
+    # x needs a quarter turn, along y none, at 30° from x it is 30° − 90°.
+    assert shape_turn(_rectangle(0.20, 0.05), 2.0) == np.pi / 2
+    assert shape_turn(_rectangle(0.20, 0.05, np.pi / 2), 2.0) == 0.0
+    assert shape_turn(_rectangle(0.20, 0.05, np.pi / 6), 2.0) == pytest.approx(-np.pi / 3)
+    assert shape_turn(_rectangle(0.20, 0.05, -np.pi / 6), 2.0) == pytest.approx(-2 * np.pi / 3
+                                                                                + np.pi)
+    # Half a degree off an axis is that axis, exactly (a footprint's rounding, not a turn).
+    assert shape_turn(_rectangle(0.20, 0.05, np.radians(90.5)), 2.0) == 0.0
+    # 15 x 10 cm is 1.5 times as long as wide: elongated at a ratio of 1.4, not at 2; a square
+    # never; a ratio of 0 reads every object in its body frame.
+    assert shape_turn(_rectangle(0.15, 0.10), 2.0) == 0.0
+    assert shape_turn(_rectangle(0.15, 0.10), 1.4) == np.pi / 2
+    assert shape_turn(_rectangle(0.06, 0.06), 1.0) in (0.0, np.pi / 2)
+    assert shape_turn(_rectangle(0.06, 0.06), 1.01) == 0.0
+    assert shape_turn(_rectangle(0.20, 0.05), 0.0) == 0.0
+
+
+# A bar 16 x 3 x 3 cm with a 2 cm nub on one side, so that a half turn shows: along the body's
+# y, and the same drawn a quarter turn on, along its x (what the first has at (x, y) the
+# second has at (−y, x)). Both frames at the centre of mass, 0.15 kg.
+_BAR = ("<collision name='{name}'><pose>{x} {y} 0 0 0 0</pose><geometry><box><size>{sx} {sy} "
+        "0.03</size></box></geometry></collision>")
+
+
+def _bar_sdf(along_x):
+    pieces = [("bar", 0.0, 0.0, 0.03, 0.16), ("nub", 0.02, 0.0, 0.02, 0.02)]
+    if along_x:
+        pieces = [(n, -y, x, sy, sx) for n, x, y, sx, sy in pieces]
+    ixx, iyy = (4e-5, 3.3e-4) if along_x else (3.3e-4, 4e-5)
+    collisions = "".join(_BAR.format(name=n, x=x, y=y, sx=sx, sy=sy)
+                         for n, x, y, sx, sy in pieces)
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9"><model name="bar"><link name="bar">
+  <inertial><mass>0.15</mass><inertia><ixx>{ixx}</ixx><iyy>{iyy}</iyy><izz>3.6e-4</izz>
+  <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>{collisions}
+</link></model></sdf>"""
+
+
+@pytest.mark.parametrize("elongated_ratio, alike", [(2.0, True), (0.0, False)])
+def test_an_elongated_object_reads_alike_whichever_way_its_author_drew_its_axes(
+        tmp_path, elongated_ratio, alike):
+    from grasp.config import load_config
+    from grasp.objects import resolve_object
+
+    states = []
+    for along_x in (False, True):
+        path = tmp_path / f"bar_{along_x}.sdf"
+        path.write_text(_bar_sdf(along_x))
+        config = load_config()
+        config.scene.elongated_ratio = elongated_ratio
+        grasp = make_grasp_diagram(config, resolve_object(str(path)))
+        context = grasp.diagram.CreateDefaultContext()
+        pc = grasp.plant_context(context)
+        grasp.set_hand_start(context, [0.01, -0.02, 0.12], 0.4, "open")
+        # The same bar in the world, turned 1 rad and tilted a little: the second's body frame
+        # is the first's turned back a quarter turn.
+        R_WB = RotationMatrix.MakeZRotation(1.0) @ RollPitchYaw(0.05, -0.03, 0.0).ToRotationMatrix()
+        if along_x:
+            R_WB = R_WB @ RotationMatrix.MakeZRotation(-np.pi / 2)
+        grasp.plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WB, [0, 0, 0.03]))
+        states.append(grasp.diagram.GetOutputPort("state").Eval(context))
+    first, second = states
+    angles = [STATE_NAMES.index(n) for n in ("roll_HO", "pitch_HO", "yaw_HO")]
+    others = [i for i in range(len(STATE_NAMES)) if i not in angles]
+    np.testing.assert_allclose(first[others], second[others], atol=1e-9)
+    # In its long axis's frame the bar reads its turn beyond the hand's heading, 1 − 0.4 rad.
+    assert first[angles[2]] == pytest.approx(1.0 - 0.4, abs=0.01)
+    assert bool(np.allclose(first[angles], second[angles], atol=1e-9)) is alike
+    if not alike:  # each read in its author's frame: about a quarter turn apart
+        assert second[angles[2]] - first[angles[2]] == pytest.approx(-np.pi / 2, abs=0.01)

@@ -324,3 +324,28 @@ def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_nam
     record = rules_trial(config, grasp)
     assert record["error"] is None
     assert record["lift_success"] is held and record["shake_success"] is held, record
+
+
+# A zucchini as a user might write it: a capsule 3.6 cm across and 17.6 cm long lying along
+# the body's x, 150 g, no drake: tags (the shipped banana lies along its y).
+ZUCCHINI_SDF = """<?xml version="1.0"?>
+<sdf version="1.9"><model name="zucchini"><link name="zucchini">
+  <inertial><mass>0.15</mass><inertia><ixx>2.4e-5</ixx><iyy>4e-4</iyy><izz>4e-4</izz>
+    <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
+  <collision name="c"><pose>0 0 0 0 1.5707963 0</pose>
+    <geometry><capsule><radius>0.018</radius><length>0.14</length></capsule></geometry></collision>
+</link></model></sdf>"""
+
+
+@pytest.mark.parametrize("elongated_ratio, lifted", [(0.0, False), (2.0, True)])
+def test_a_long_object_drawn_along_its_x_is_laid_across_the_fingers_and_lifted(
+        write, elongated_ratio, lifted):
+    # Read in its author's frame (a ratio of 0), the turn rules square its x axis to the hand,
+    # which lays it along the fingers, and the hand closes beside it (development draws: 0 of
+    # 10 lifted); read along its long axis, it is laid across them and pinched, as the banana
+    # is (9 of 10). Development draw 0.
+    config = load_config()
+    config.scene.elongated_ratio = elongated_ratio
+    grasp = make_grasp_diagram(config, resolve_object(write("zucchini", ZUCCHINI_SDF)))
+    record = rules_trial(config, grasp)
+    assert record["error"] is None and record["lift_success"] is lifted, record
