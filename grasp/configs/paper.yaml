@@ -4,6 +4,8 @@
 # `grasp demo --config ...`) measures the paper's form beside the shipped defaults.
 reward:
   wp: 0.1
+scene:
+  elongated_ratio: 0.0  # every object's turn read in its own body frame
 learner:
   episodes: 300
   episodes_per_round: 8
