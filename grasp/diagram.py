@@ -33,7 +33,7 @@ from grasp.objects import (ObjectSource, add_package, collision_box_corners,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import RewardSystem, make_effort_integrator
-from grasp.state import GraspStateObserver, shape_turn
+from grasp.state import GraspStateObserver, reading_frame
 
 
 @dataclass
@@ -135,7 +135,7 @@ class Scene:
     object_body: object
     object_source: ObjectSource
     object_corners_B: np.ndarray
-    object_shape_turn_rad: float  # the frame the state reads the object's turn in (state.py)
+    object_R_BS: object  # the frame the state reads the object's turn in (state.py), or None
     joints: list
     actuators: list
     q_start: np.ndarray
@@ -180,8 +180,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     object_body = the_free_body(plant, object_instances, object_source)
     X_MB = plant.GetDefaultFloatingBaseBodyPose(object_body)
     corners_B = collision_box_corners(plant, scene_graph, object_body)
-    turn = shape_turn(collision_obb_corners(plant, scene_graph, object_body),
-                      config.scene.elongated_ratio)
+    R_BS = reading_frame(X_MB.rotation(), collision_obb_corners(plant, scene_graph, object_body),
+                         config.scene.elongated_ratio)
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,
@@ -196,7 +196,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     _set_gains(plant, config, joints, actuators)
     return Scene(plant=plant, scene_graph=scene_graph, hand_instance=hand_instance,
                  object_body=object_body, object_source=object_source,
-                 object_corners_B=corners_B, object_shape_turn_rad=turn,
+                 object_corners_B=corners_B, object_R_BS=R_BS,
                  joints=joints, actuators=actuators, q_start=q_start)
 
 
@@ -277,7 +277,7 @@ def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
     object_state = plant.get_state_output_port(object_body.model_instance())
     observer = builder.AddSystem(GraspStateObserver(object_body.default_com(),
                                                     scene.object_corners_B,
-                                                    scene.object_shape_turn_rad))
+                                                    scene.object_R_BS))
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
 

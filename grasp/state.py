@@ -4,11 +4,12 @@ Order (STATE_NAMES): the object's centre of mass p_PO (3, m) and its velocity re
 palm, expressed in P (3, m/s); the object's orientation as roll-pitch-yaw angles (3, rad) in the
 palm's heading frame H = Rz(wrist yaw), which is P turned face up: an object standing upright
 reads roll = pitch = 0 whatever the wrist does, and yaw_HO is its turn relative to the hand.
-The orientation is the object's body frame's, except for an elongated object (its footprint at
-least `scene.elongated_ratio` times as long as it is wide): its frame is turned about its z so
-that its y axis lies along the footprint's long axis (`shape_turn`), so that yaw_HO = 0 lays it
-across the fingers whichever way its author drew its axes (the shipped banana's frame is that
-one already).
+The orientation is read in a frame S fixed in the object (`reading_frame`): its model frame as
+it lies at rest (upright, whatever the pose of its link), and for an elongated object (its
+footprint at least `scene.elongated_ratio` times as long as it is wide) that frame turned about
+its z so that its y axis lies along the footprint's long axis (`shape_turn`): yaw_HO = 0 lays
+it across the fingers whichever way its author drew its axes (the shipped banana's frame is
+that one already, and the shipped objects' links carry no pose of their own).
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
@@ -72,15 +73,15 @@ def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:
 _AXIS_SNAP_RAD = math.radians(1.0)
 
 
-def shape_turn(points_B, elongated_ratio) -> float:
-    """The turn (rad, in (−π/2, π/2]) about the body's z from its y axis to the long axis of
-    its footprint (the points' projection on the body's xy plane), for a footprint at least
-    `elongated_ratio` times as long as its least width; 0 for a shorter one, and for a ratio
-    of 0 (never). The least width of a convex polygon lies across one of its edges: that edge
-    is the long axis."""
+def shape_turn(points, elongated_ratio) -> float:
+    """The turn (rad, in (−π/2, π/2]) about z from the y axis to the long axis of the
+    footprint of `points` (their projection on the xy plane of the frame they are given in),
+    for a footprint at least `elongated_ratio` times as long as its least width; 0 for a
+    shorter one, and for a ratio of 0 (never). The least width of a convex polygon lies
+    across one of its edges: that edge is the long axis."""
     if not elongated_ratio:
         return 0.0
-    xy = np.asarray(points_B, dtype=float)[:, :2]
+    xy = np.asarray(points, dtype=float)[:, :2]
     try:
         vertices = xy[ConvexHull(xy).vertices]
     except QhullError:
@@ -105,12 +106,23 @@ def shape_turn(points_B, elongated_ratio) -> float:
     return turn
 
 
-def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B,
-                shape_turn_rad=0.0) -> np.ndarray:
+def reading_frame(R_MB: RotationMatrix, points_B, elongated_ratio):
+    """R_BS, the orientation in the body frame B of the frame S the state reads the object's
+    turn in: the model frame M (B's pose in it at rest is R_MB) turned by `shape_turn` of the
+    collision points `points_B`, seen in M. None where S is B itself (no pose on the link, not
+    elongated), so that the state is computed as before, bit for bit."""
+    points_M = np.asarray(points_B, dtype=float) @ R_MB.matrix().T
+    turn = shape_turn(points_M, elongated_ratio)
+    if turn == 0.0 and R_MB.IsExactlyIdentity():
+        return None
+    return R_MB.inverse() @ RotationMatrix.MakeZRotation(turn)
+
+
+def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None) -> np.ndarray:
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
-    body frame, and `shape_turn_rad` the turn of the frame its orientation is read in
-    (`shape_turn`)."""
+    body frame, and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
+    body frame)."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
@@ -124,7 +136,7 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B,
     corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
     extent = object_reach(R_PW, corners_W, p_WO)
-    R_WS = R_WO @ RotationMatrix.MakeZRotation(shape_turn_rad) if shape_turn_rad else R_WO
+    R_WS = R_WO if R_BS is None else R_WO @ R_BS
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
@@ -143,12 +155,12 @@ class GraspStateObserver(LeafSystem):
     never at every plant step.
     """
 
-    def __init__(self, p_BoBcm_B, corners_B, shape_turn_rad=0.0):
+    def __init__(self, p_BoBcm_B, corners_B, R_BS=None):
         super().__init__()
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._corners_B = np.asarray(corners_B, dtype=float)
-        self._shape_turn_rad = float(shape_turn_rad)
+        self._R_BS = R_BS
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N)
         self._object_port = self.DeclareVectorInputPort(name="object_state",
                                                           size=FREE_BODY_STATE_SIZE)
@@ -157,4 +169,4 @@ class GraspStateObserver(LeafSystem):
     def _calc(self, context, output):
         output.SetFromVector(grasp_state(self._hand_port.Eval(context),
                                          self._object_port.Eval(context), self._p_BoBcm_B,
-                                         self._corners_B, self._shape_turn_rad))
+                                         self._corners_B, self._R_BS))

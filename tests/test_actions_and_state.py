@@ -351,7 +351,8 @@ def test_an_elongated_object_reads_alike_whichever_way_its_author_drew_its_axes(
         grasp.set_hand_start(context, [0.01, -0.02, 0.12], 0.4, "open")
         # The same bar in the world, turned 1 rad and tilted a little: the second's body frame
         # is the first's turned back a quarter turn.
-        R_WB = RotationMatrix.MakeZRotation(1.0) @ RollPitchYaw(0.05, -0.03, 0.0).ToRotationMatrix()
+        R_WB = (RotationMatrix.MakeZRotation(1.0)
+                @ RollPitchYaw(0.05, -0.03, 0.0).ToRotationMatrix())
         if along_x:
             R_WB = R_WB @ RotationMatrix.MakeZRotation(-np.pi / 2)
         grasp.plant.SetFreeBodyPose(pc, grasp.object_body, RigidTransform(R_WB, [0, 0, 0.03]))

@@ -349,3 +349,33 @@ def test_a_long_object_drawn_along_its_x_is_laid_across_the_fingers_and_lifted(
     grasp = make_grasp_diagram(config, resolve_object(write("zucchini", ZUCCHINI_SDF)))
     record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
+
+
+# The same zucchini with the turn on its link instead of on its geometry.
+ZUCCHINI_LINK_SDF = """<?xml version="1.0"?>
+<sdf version="1.9"><model name="zucchini"><link name="zucchini">
+  <pose>0 0 0 0 1.5707963 0</pose>
+  <inertial><mass>0.15</mass><inertia><ixx>4e-4</ixx><iyy>4e-4</iyy><izz>2.4e-5</izz>
+    <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
+  <collision name="c">
+    <geometry><capsule><radius>0.018</radius><length>0.14</length></capsule></geometry></collision>
+</link></model></sdf>"""
+
+
+def test_an_object_whose_link_is_turned_reads_its_turn_in_its_upright_model_frame(write):
+    # Lying along x either way, turned 0.7 rad on the table, under a hand turned 0.2 rad: both
+    # read upright (roll = pitch = 0), the frame read turned a quarter turn on from the model
+    # frame's x to put its y along the long axis: yaw 0.7 − 0.2 + π/2; every other variable
+    # alike. Read in its link's frame the second sat at
+    # pitch π/2, where roll and yaw are not defined (2 of 10 development draws lifted, 9 of 10
+    # read in the model frame).
+    states = []
+    for name, text in (("geometry", ZUCCHINI_SDF), ("link", ZUCCHINI_LINK_SDF)):
+        config = load_config()
+        config.scene.object_yaw_rad = 0.7
+        grasp = make_grasp_diagram(config, resolve_object(write(name, text)))
+        context = grasp.diagram.CreateDefaultContext()
+        grasp.set_hand_start(context, [0.01, 0.0, 0.12], 0.2, "open")
+        states.append(grasp.diagram.GetOutputPort("state").Eval(context))
+    np.testing.assert_allclose(states[0], states[1], atol=1e-7)
+    np.testing.assert_allclose(states[0][6:9], [0.0, 0.0, 0.7 - 0.2 + np.pi / 2], atol=1e-7)
