@@ -125,7 +125,7 @@ class SceneConfig:
     hand_contact: str = "point"
     # An object whose footprint is at least this many times as long as it is wide has its turn
     # (the state's yaw_HO) read from its long axis, not from the axes its author drew
-    # (grasp.state.shape_turn); 0: always from its body frame.
+    # (grasp.state.shape_turn); 0: never (every object's turn read in its model frame).
     elongated_ratio: float = 2.0
 
 

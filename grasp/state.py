@@ -68,7 +68,7 @@ def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:
     return np.abs(R_PW.matrix()[:2] @ (np.asarray(corners_W) - p_WO).T).max(axis=1)
 
 
-# A long axis found within this of one of the body's axes is that axis: authors draw objects
+# A long axis found within this of one of the frame's axes is that axis: authors draw objects
 # along their axes, and the footprint's corners carry rounding.
 _AXIS_SNAP_RAD = math.radians(1.0)
 

@@ -5,7 +5,7 @@
 reward:
   wp: 0.1
 scene:
-  elongated_ratio: 0.0  # every object's turn read in its own body frame
+  elongated_ratio: 0.0  # every object's turn read in its own frame
 learner:
   episodes: 300
   episodes_per_round: 8
