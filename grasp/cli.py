@@ -244,8 +244,8 @@ def _standard(result) -> str:
 
 
 def _say_how_it_acts(policy, config):
-    """A policy decides at the rate, and approaches at the speed, it was trained with; say so
-    where the config differs."""
+    """A policy decides at the rate, approaches at the speed and reads objects as it was trained
+    to; say so where the config differs."""
     from grasp.evaluation import config_for_policy
 
     acting = config_for_policy(config, policy)
@@ -258,6 +258,10 @@ def _say_how_it_acts(policy, config):
     if speed != configured:
         print(f"note: {policy.name} approaches at {speed:g} m/s, as it was trained (the "
               f"config's controller.approach_speed_m_per_s is {configured:g} m/s)")
+    ratio, configured = acting.scene.elongated_ratio, config.scene.elongated_ratio
+    if ratio != configured:
+        print(f"note: {policy.name} reads an object's turn with scene.elongated_ratio {ratio:g}, "
+              f"as it was trained (the config's is {configured:g})")
 
 
 def _eval(args):
@@ -317,7 +321,7 @@ def _demo(args):
 
 def _merge(args):
     from grasp.actions import ACTION_NAMES
-    from grasp.evaluation import trained_acting
+    from grasp.evaluation import trained_acting, trained_reading
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
@@ -345,6 +349,11 @@ def _merge(args):
         if other_speed != speed:
             raise PolicyFileError(f"cannot merge: {name}: it approaches at {other_speed} m/s, "
                                   f"{first} at {speed} m/s")
+    readings = [trained_reading(t) for t in tables]
+    for name, other in zip(args.policies[1:], readings[1:]):
+        if other != readings[0]:
+            raise PolicyFileError(f"cannot merge: {name}: it read objects' turns with "
+                                  f"scene.elongated_ratio {other}, {first} with {readings[0]}")
     union.save(out)
     sizes = " + ".join(str(len(t)) for t in tables)
     print(f"wrote {out}: {len(union)} states ({sizes}) from {len(tables)} policies")

@@ -587,9 +587,11 @@ def config_to_yaml(config: GraspConfig) -> str:
     return yaml_dump_typed(config)
 
 
-def config_from_yaml(text: str) -> GraspConfig:
-    """The config `config_to_yaml` wrote (how a config travels to a worker), validated."""
-    return validate(yaml_load_typed(schema=GraspConfig, data=text, defaults=GraspConfig()))
+def config_from_yaml(text: str, defaults: GraspConfig | None = None) -> GraspConfig:
+    """The config `config_to_yaml` wrote (how a config travels to a worker), validated; a
+    field the text lacks (a file written before the field was) takes `defaults`' value."""
+    return validate(yaml_load_typed(schema=GraspConfig, data=text,
+                                    defaults=GraspConfig() if defaults is None else defaults))
 
 
 def load_config(path=None) -> GraspConfig:

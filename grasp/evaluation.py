@@ -231,14 +231,16 @@ class KeepsItsGrasp:
 
 class GreedyPolicy(KeepsItsGrasp):
     """A frozen Q-function: the greedy action at the nearest stored state. It acts as it did
-    in training: as often (`decision_period_s`) and with the same approach
-    (`approach_speed_m_per_s`), both from the config its file keeps; None when the file keeps
-    none: as the evaluation's config says."""
+    in training: as often (`decision_period_s`), with the same approach
+    (`approach_speed_m_per_s`) and reading the object's turn as it did (`elongated_ratio`),
+    all from the config its file keeps; None when the file keeps none: as the evaluation's
+    config says."""
 
     def __init__(self, q, name="learned"):
         super().__init__()
         self.q, self.name = q, name
         self.decision_period_s, self.approach_speed_m_per_s = trained_acting(q)
+        self.elongated_ratio = trained_reading(q)
 
     def choose(self, state) -> int:
         return self.q.greedy(state)
@@ -248,29 +250,46 @@ def trained_acting(q):
     """(decision period, approach speed) a Q-function was trained with, or (None, None) when
     it keeps no config."""
     text = q.metadata.get("config_yaml")
-    return _acting_in(text) if text else (None, None)
+    return _trained_settings(text)[:2] if text else (None, None)
+
+
+def trained_reading(q):
+    """The `scene.elongated_ratio` a Q-function was trained with (how its states read the
+    object's turn), or None when it keeps no config."""
+    text = q.metadata.get("config_yaml")
+    return _trained_settings(text)[2] if text else None
 
 
 @functools.lru_cache(maxsize=8)
-def _acting_in(config_yaml):
+def _trained_settings(config_yaml):
     # Parsed once per config text: training's validation makes a policy for every trial.
-    from grasp.config import config_from_yaml
+    from grasp.config import GraspConfig, config_from_yaml
 
-    config = config_from_yaml(config_yaml)
-    return config.decision_period_s, config.controller.approach_speed_m_per_s
+    # A file written before scene.elongated_ratio was trained reading every object's turn in
+    # its own frame, as a ratio of 0 does.
+    before = GraspConfig()
+    before.scene.elongated_ratio = 0.0
+    config = config_from_yaml(config_yaml, defaults=before)
+    return (config.decision_period_s, config.controller.approach_speed_m_per_s,
+            config.scene.elongated_ratio)
 
 
 def config_for_policy(config, policy):
-    """`config` with the policy's own decision period and approach speed, where it has them:
-    a policy acts as it learned to, whatever the evaluation's config says."""
+    """`config` with the policy's own decision period, approach speed and reading of the
+    object's turn, where it has them: a policy acts as it learned to, whatever the
+    evaluation's config says."""
     period = getattr(policy, "decision_period_s", None)
     speed = getattr(policy, "approach_speed_m_per_s", None)
+    ratio = getattr(policy, "elongated_ratio", None)
     acting = config
     if period is not None and period != config.decision_period_s:
         acting = dataclasses.replace(acting, decision_period_s=period)
     if speed is not None and speed != config.controller.approach_speed_m_per_s:
         acting = dataclasses.replace(acting, controller=dataclasses.replace(
             config.controller, approach_speed_m_per_s=speed))
+    if ratio is not None and ratio != config.scene.elongated_ratio:
+        acting = dataclasses.replace(acting, scene=dataclasses.replace(
+            config.scene, elongated_ratio=ratio))
     return acting
 
 
@@ -457,8 +476,10 @@ class EvaluationWorld:
 
         source, policy, trial, draw, seed, condition, judge = job
         config = config_for_policy(self.config, policy)
-        # The diagram decides at the policy's rate and approaches at its speed.
-        key = (source, config.decision_period_s, config.controller.approach_speed_m_per_s)
+        # The diagram decides at the policy's rate, approaches at its speed and reads the
+        # object's turn as it does.
+        key = (source, config.decision_period_s, config.controller.approach_speed_m_per_s,
+               config.scene.elongated_ratio)
         if key not in self.diagrams:
             grasp = make_grasp_diagram(config, source_on_this_machine(source))
             self.diagrams[key] = (grasp, Simulator(grasp.diagram))

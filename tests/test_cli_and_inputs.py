@@ -132,6 +132,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("demo: {alone_approach_speed_m_per_s: -0.2}\n",
      "demo.alone_approach_speed_m_per_s must be a number >= 0"),
     ("controller: {narrow_reach_m: -0.01}\n", "controller.narrow_reach_m must be a number >= 0"),
+    ("scene: {elongated_ratio: 0.5}\n", "scene.elongated_ratio must be 0 (never) or a number >= 1"),
+    ("scene: {elongated_ratio: .inf}\n", "scene.elongated_ratio must be 0 (never) or a number >= 1"),
     ("controller: {pinch_point_m: [0.03]}\n", "controller.pinch_point_m must be two finite numbers"),
     # The validation set is never the test's draws.
     ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
@@ -241,13 +243,15 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES, STATE_SIZE
 
-    def table(path, position, kernel_width=1.5, decision_period_s=None, approach=None):
+    def table(path, position, kernel_width=1.5, decision_period_s=None, approach=None,
+              elongated_ratio=2.0):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0, neighbours=16,
                       kernel_width=kernel_width)
         if decision_period_s is not None:
             config = load_config()
             config.decision_period_s = decision_period_s
             config.controller.approach_speed_m_per_s = approach or 0.12
+            config.scene.elongated_ratio = elongated_ratio
             q.metadata["config_yaml"] = config_to_yaml(config)
         state = np.zeros(STATE_SIZE)
         state[0] = position
@@ -277,6 +281,10 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
                             str(table(tmp_path / "quick.npz", 1.0, decision_period_s=0.5,
                                       approach=0.24))],
                            "quick.npz: it approaches at 0.24 m/s, "),
+                          ([str(table(tmp_path / "slow.npz", 0.0, decision_period_s=0.5)),
+                            str(table(tmp_path / "framed.npz", 1.0, decision_period_s=0.5,
+                                      elongated_ratio=0.0))],
+                           "framed.npz: it read objects' turns with scene.elongated_ratio 0.0"),
                           ([str(a), str(tmp_path / "missing.npz")], "no such policy file"),
                           ([str(a), str(other)], "is one of the policies merged")):
         code, _, err = run_cli(["merge", "--out", str(other), *args], capsys)

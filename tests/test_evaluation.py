@@ -468,3 +468,30 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
         "controller.approach_speed_m_per_s is 0.12 m/s)" in said
     record = json.loads(out.read_text())
     assert (record["decision_period_s"], record["approach_speed_m_per_s"]) == (0.5, 0.24)
+
+
+def test_a_policy_reads_an_objects_turn_as_it_was_trained_to():
+    # The reading travels with the policy's config: a file trained with a ratio of 0 is
+    # evaluated with 0 whatever the evaluation's config says, and a file written before the
+    # option (its config lacks the field) read every object in its own frame, as 0 does.
+    from grasp.actions import ACTION_NAMES
+    from grasp.config import config_to_yaml
+    from grasp.evaluation import GreedyPolicy, config_for_policy
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES, STATE_SIZE
+
+    config = load_config()
+    readings = []
+    for text in (None, "framed", "before"):
+        q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
+        trained = load_config()
+        trained.scene.elongated_ratio = 0.0 if text == "framed" else 2.0
+        if text is not None:
+            q.metadata["config_yaml"] = config_to_yaml(trained)
+        if text == "before":
+            lines = q.metadata["config_yaml"].splitlines()
+            q.metadata["config_yaml"] = "\n".join(
+                line for line in lines if "elongated_ratio" not in line)
+        readings.append(config_for_policy(config, GreedyPolicy(q)).scene.elongated_ratio)
+    assert readings == [2.0, 0.0, 0.0]
+    assert config.scene.elongated_ratio == 2.0  # the evaluation's own config is left alone
