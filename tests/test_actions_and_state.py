@@ -286,7 +286,7 @@ def test_the_fingertip_pinch_config_carries_the_shipped_rules_but_its_landing_wi
 
 def _rectangle(length, width, angle=0.0):
     """The corners (x, y, z) of a length x width footprint whose long side lies at `angle`
-    from the body's x axis, 3 cm tall."""
+    from the x axis, 3 cm tall."""
     c, s = np.cos(angle), np.sin(angle)
     xy = [(sx * length / 2 * c - sy * width / 2 * s, sx * length / 2 * s + sy * width / 2 * c)
           for sx in (-1, 1) for sy in (-1, 1)]
@@ -294,17 +294,16 @@ def _rectangle(length, width, angle=0.0):
 
 
 def test_shape_turn_reads_the_long_axis_of_a_footprint():
-    # The turn from the body's y axis to the long axis, in (−π/2, π/2]: a 20 x 5 cm bar along
-    # x needs a quarter turn, along y none, at 30° from x it is 30° − 90°.
+    # The turn from the y axis to the long axis, in (−π/2, π/2]: a 20 x 5 cm bar along x needs
+    # a quarter turn, along y none, at 30° from x it is 30° − 90°, at −30° from x −120° + 180°.
     assert shape_turn(_rectangle(0.20, 0.05), 2.0) == np.pi / 2
     assert shape_turn(_rectangle(0.20, 0.05, np.pi / 2), 2.0) == 0.0
     assert shape_turn(_rectangle(0.20, 0.05, np.pi / 6), 2.0) == pytest.approx(-np.pi / 3)
-    assert shape_turn(_rectangle(0.20, 0.05, -np.pi / 6), 2.0) == pytest.approx(-2 * np.pi / 3
-                                                                                + np.pi)
+    assert shape_turn(_rectangle(0.20, 0.05, -np.pi / 6), 2.0) == pytest.approx(np.pi / 3)
     # Half a degree off an axis is that axis, exactly (a footprint's rounding, not a turn).
     assert shape_turn(_rectangle(0.20, 0.05, np.radians(90.5)), 2.0) == 0.0
     # 15 x 10 cm is 1.5 times as long as wide: elongated at a ratio of 1.4, not at 2; a square
-    # never; a ratio of 0 reads every object in its body frame.
+    # only at a ratio of 1; a ratio of 0 finds no long axis anywhere.
     assert shape_turn(_rectangle(0.15, 0.10), 2.0) == 0.0
     assert shape_turn(_rectangle(0.15, 0.10), 1.4) == np.pi / 2
     assert shape_turn(_rectangle(0.06, 0.06), 1.0) in (0.0, np.pi / 2)
