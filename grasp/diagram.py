@@ -26,7 +26,7 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from grasp import actions, hand
 from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
-from grasp.objects import (ObjectSource, add_package, collision_box_corners,
+from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
                            collision_obb_corners,
                            max_surface_distance, package_url, place_object,
                            make_rigid_hydroelastic, prepare_user_object, resolve_object,
@@ -179,9 +179,11 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     plant.Finalize()
     object_body = the_free_body(plant, object_instances, object_source)
     X_MB = plant.GetDefaultFloatingBaseBodyPose(object_body)
-    corners_B = collision_box_corners(plant, scene_graph, object_body)
-    R_BS = reading_frame(X_MB.rotation(), collision_obb_corners(plant, scene_graph, object_body),
-                         config.scene.elongated_ratio)
+    # Each collision geometry's box corners: their bounding box, and the footprint the state
+    # reads an elongated object's turn from.
+    obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
+    corners_B = bounding_box_corners(obb_corners_B)
+    R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,

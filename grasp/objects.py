@@ -436,15 +436,20 @@ def collision_obb_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     return np.array(points)
 
 
+def bounding_box_corners(points):
+    """Corners (8 x 3) of the box along the frame's axes that bounds `points` (n x 3)."""
+    points = np.asarray(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return np.where(_SIGNS > 0, hi, lo)
+
+
 def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     """Corners (8 x 3, body frame) of a box, along the body's axes, that bounds the body's
     collision geometry.
 
     The approach uses it to find the object's top from its pose.
     """
-    points = collision_obb_corners(plant, scene_graph, body)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    return np.where(_SIGNS > 0, hi, lo)
+    return bounding_box_corners(collision_obb_corners(plant, scene_graph, body))
 
 
 def top_centre_W(X_WB: RigidTransform, corners_B) -> np.ndarray:
