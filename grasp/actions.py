@@ -181,8 +181,9 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
         speeds = [c.thumb_speed_rad_per_s if j.startswith("thumb") else c.finger_speed_rad_per_s
                   for j in posture]
         laws[name] = posture_law(indices, goals, speeds)
-    laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.P_PG, c.approach_clearance_m,
-                                    c.approach_align_tolerance_m, c.approach_safe_height_m,
+    laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.grasp_centre(c.grasp_centre_m),
+                                    c.approach_clearance_m, c.approach_align_tolerance_m,
+                                    c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,
                                     np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]))
     for name, direction in PALM_MOVES.items():

@@ -244,24 +244,16 @@ def _standard(result) -> str:
 
 
 def _say_how_it_acts(policy, config):
-    """A policy decides at the rate, approaches at the speed and reads objects as it was trained
-    to; say so where the config differs."""
-    from grasp.evaluation import config_for_policy
+    """A policy decides, approaches and reads objects as it was trained to; say so where the
+    config differs."""
+    from grasp.evaluation import POLICY_SETTINGS, config_for_policy
 
     acting = config_for_policy(config, policy)
-    period = acting.decision_period_s
-    if period != config.decision_period_s:
-        print(f"note: {policy.name} decides every {period:g} s, as it was trained (the "
-              f"config's decision_period_s is {config.decision_period_s:g} s)")
-    speed, configured = (acting.controller.approach_speed_m_per_s,
-                         config.controller.approach_speed_m_per_s)
-    if speed != configured:
-        print(f"note: {policy.name} approaches at {speed:g} m/s, as it was trained (the "
-              f"config's controller.approach_speed_m_per_s is {configured:g} m/s)")
-    ratio, configured = acting.scene.elongated_ratio, config.scene.elongated_ratio
-    if ratio != configured:
-        print(f"note: {policy.name} reads an object's turn with scene.elongated_ratio {ratio:g}, "
-              f"as it was trained (the config's is {configured:g})")
+    for setting in POLICY_SETTINGS:
+        trained, configured = setting.of(acting), setting.of(config)
+        if trained != configured:
+            print(f"note: {policy.name} {setting.says} {setting.shown(trained)}, as it was "
+                  f"trained (the config's {setting.path} is {setting.shown(configured)})")
 
 
 def _eval(args):
@@ -319,9 +311,14 @@ def _demo(args):
     return 0
 
 
+def _shown(setting, value) -> str:
+    return "as the evaluation's config says (no config kept)" if value is None else \
+        setting.shown(value)
+
+
 def _merge(args):
     from grasp.actions import ACTION_NAMES
-    from grasp.evaluation import trained_acting, trained_reading
+    from grasp.evaluation import POLICY_SETTINGS, trained_settings
     from grasp.qfunction import QFunction
     from grasp.state import STATE_NAMES
 
@@ -338,22 +335,16 @@ def _merge(args):
         union = QFunction.union(tables, names=args.policies)
     except ValueError as e:
         raise PolicyFileError(f"cannot merge: {e}") from None
-    # The union acts as its first run did: runs that decided at another period, or
-    # approached at another speed, cannot join.
-    acting = [trained_acting(t) for t in tables]
-    (period, speed), first = acting[0], args.policies[0]
-    for name, (other_period, other_speed) in zip(args.policies[1:], acting[1:]):
-        if other_period != period:
-            raise PolicyFileError(f"cannot merge: {name}: it decides every {other_period} s, "
-                                  f"{first} every {period} s")
-        if other_speed != speed:
-            raise PolicyFileError(f"cannot merge: {name}: it approaches at {other_speed} m/s, "
-                                  f"{first} at {speed} m/s")
-    readings = [trained_reading(t) for t in tables]
-    for name, other in zip(args.policies[1:], readings[1:]):
-        if other != readings[0]:
-            raise PolicyFileError(f"cannot merge: {name}: it read objects' turns with "
-                                  f"scene.elongated_ratio {other}, {first} with {readings[0]}")
+    # The union acts as its first run did: runs that acted or read otherwise cannot join.
+    settings = [trained_settings(t) for t in tables]
+    first = args.policies[0]
+    for name, other in zip(args.policies[1:], settings[1:]):
+        for setting in POLICY_SETTINGS:
+            mine, theirs = other.get(setting.path), settings[0].get(setting.path)
+            if mine != theirs:
+                raise PolicyFileError(
+                    f"cannot merge: {name}: it {setting.says} {_shown(setting, mine)}, where "
+                    f"{first} {setting.says} {_shown(setting, theirs)}")
     union.save(out)
     sizes = " + ".join(str(len(t)) for t in tables)
     print(f"wrote {out}: {len(union)} states ({sizes}) from {len(tables)} policies")

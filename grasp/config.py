@@ -94,6 +94,12 @@ class ControllerConfig:
     # centre the closing fingers met a 2.4 cm cylinder's top and pushed it over toward the
     # wrist, and a pinch there closed beside it.
     pinch_point_m: list[float] = field(default_factory=lambda: [0.0355, -0.037])
+    # Where the approach brings the object's centre of mass, 3 cm out of the palm's face, in
+    # the palm frame (x, y; the finger roots lie at x = 4.5 cm): under the fingers' proximal
+    # segments, so that they close around its far side and the thumb meets its near side.
+    # Under the finger roots (x 4.5 cm) the closing fingertips swept a small cube toward the
+    # wrist and held a box face-on on a line of three contacts (README, "Basis actions").
+    grasp_centre_m: list[float] = field(default_factory=lambda: [0.06, 0.0])
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -309,11 +315,11 @@ class DemoConfig:
     # decisions from the start instead of twenty (README, "What learning buys").
     alone_decision_period_s: float = 0.5
     alone_episodes: int = 1000
-    # Its `approach` moves at this speed (0: `controller.approach_speed_m_per_s`): at 0.24 m/s
+    # Its `approach` moves at this speed (0: `controller.approach_speed_m_per_s`): at 0.27 m/s
     # one 0.5 s decision lands the palm from anywhere in the evaluation's starts, where at
     # 0.12 m/s it leaves the palm in mid-air and the next decision may close there. A policy
     # file acts with the approach it was trained with (grasp.evaluation.config_for_policy).
-    alone_approach_speed_m_per_s: float = 0.24
+    alone_approach_speed_m_per_s: float = 0.27
 
 
 @dataclass
@@ -395,6 +401,9 @@ def validate(config: GraspConfig) -> GraspConfig:
     if len(c.pinch_point_m) != 2 or not all(math.isfinite(v) for v in c.pinch_point_m):
         raise ConfigError(f"controller.pinch_point_m must be two finite numbers (x, y in the "
                           f"palm frame, m), got {c.pinch_point_m}")
+    if len(c.grasp_centre_m) != 2 or not all(math.isfinite(v) for v in c.grasp_centre_m):
+        raise ConfigError(f"controller.grasp_centre_m must be two finite numbers (x, y in the "
+                          f"palm frame, m), got {c.grasp_centre_m}")
     if not (math.isfinite(c.narrow_reach_m) and c.narrow_reach_m >= 0):
         raise ConfigError(f"controller.narrow_reach_m must be a number >= 0 (0: never), got "
                           f"{c.narrow_reach_m}")

@@ -37,7 +37,7 @@ from grasp.config import DEMO_POLICIES, load_config
 from grasp.evaluation import (Batch, GreedyPolicy, JudgeSettings, RandomPolicy,
                               ScriptedPolicy, config_for_policy, deepest_penetration_m,
                               evaluate_batches, evaluation_pool, judge_settings, rules_policy,
-                              run_trial, summary_row, trained_acting, trial_draws,
+                              run_trial, summary_row, trained_settings, trial_draws,
                               trial_seed)
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
@@ -380,7 +380,7 @@ def headline(evaluations, q, q_alone, episodes, episodes_alone):
         return sum(bool(e["grasped"]) for e in rows)
 
     def every(table):
-        period, _ = trained_acting(table)
+        period = trained_settings(table).get("decision_period_s")
         return "" if period is None else f", deciding every {period:g} s"
 
     return (f"Trained on the box for {len(episodes)} episodes with the strategy rules "

@@ -298,7 +298,8 @@ def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
     builder.Connect(plant.get_net_actuation_output_port(scene.hand_instance),
                     effort.get_input_port())
     reward = builder.AddSystem(RewardSystem(config.reward, config.decision_period_s,
-                                            object_body.default_com()))
+                                            object_body.default_com(),
+                                            hand.grasp_centre(config.controller.grasp_centre_m)))
     builder.Connect(observer.GetOutputPort("state"), reward.GetInputPort("state"))
     builder.Connect(object_state, reward.GetInputPort("object_state"))
     builder.Connect(quality.GetOutputPort("epsilon"), reward.GetInputPort("epsilon"))

@@ -230,34 +230,54 @@ class KeepsItsGrasp:
 
 
 class GreedyPolicy(KeepsItsGrasp):
-    """A frozen Q-function: the greedy action at the nearest stored state. It acts as it did
-    in training: as often (`decision_period_s`), with the same approach
-    (`approach_speed_m_per_s`) and reading the object's turn as it did (`elongated_ratio`),
-    all from the config its file keeps; None when the file keeps none: as the evaluation's
-    config says."""
+    """A frozen Q-function: the greedy action at the nearest stored state. It acts and reads
+    as it did in training (`trained`: the POLICY_SETTINGS its file's config gives; empty when
+    the file keeps none: as the evaluation's config says)."""
 
     def __init__(self, q, name="learned"):
         super().__init__()
         self.q, self.name = q, name
-        self.decision_period_s, self.approach_speed_m_per_s = trained_acting(q)
-        self.elongated_ratio = trained_reading(q)
+        self.trained = trained_settings(q)
 
     def choose(self, state) -> int:
         return self.q.greedy(state)
 
 
-def trained_acting(q):
-    """(decision period, approach speed) a Q-function was trained with, or (None, None) when
-    it keeps no config."""
-    text = q.metadata.get("config_yaml")
-    return _trained_settings(text)[:2] if text else (None, None)
+@dataclass(frozen=True)
+class PolicySetting:
+    """A config value a policy learned under and keeps acting with: how often it decides,
+    how its approach moves, how its states read the object."""
+
+    path: str  # in the config, dotted
+    says: str  # what the policy does with it, before the value
+    unit: str = ""
+
+    def of(self, config):
+        value = config
+        for part in self.path.split("."):
+            value = getattr(value, part)
+        return value
+
+    def shown(self, value) -> str:
+        text = (f"({', '.join(f'{v:g}' for v in value)})" if isinstance(value, (list, tuple))
+                else f"{value:g}")
+        return f"{text} {self.unit}" if self.unit else text
 
 
-def trained_reading(q):
-    """The `scene.elongated_ratio` a Q-function was trained with (how its states read the
-    object's turn), or None when it keeps no config."""
+POLICY_SETTINGS = (
+    PolicySetting("decision_period_s", "decides every", "s"),
+    PolicySetting("controller.approach_speed_m_per_s", "approaches at", "m/s"),
+    PolicySetting("controller.grasp_centre_m", "brings an object under the grasp centre at",
+                  "m"),
+    PolicySetting("scene.elongated_ratio", "reads an object's turn with scene.elongated_ratio"),
+)
+
+
+def trained_settings(q) -> dict:
+    """{setting path: value} of POLICY_SETTINGS that a Q-function was trained with; empty
+    when it keeps no config."""
     text = q.metadata.get("config_yaml")
-    return _trained_settings(text)[2] if text else None
+    return dict(_trained_settings(text)) if text else {}
 
 
 @functools.lru_cache(maxsize=8)
@@ -265,32 +285,43 @@ def _trained_settings(config_yaml):
     # Parsed once per config text: training's validation makes a policy for every trial.
     from grasp.config import GraspConfig, config_from_yaml
 
-    # A file written before scene.elongated_ratio was trained reading every object's turn in
-    # its own frame, as a ratio of 0 does.
+    # A file written before an option was trained as the code before it acted: reading every
+    # object's turn in its own frame (a ratio of 0), the grasp centre under the finger roots.
     before = GraspConfig()
     before.scene.elongated_ratio = 0.0
+    before.controller.grasp_centre_m = [0.045, 0.0]
     config = config_from_yaml(config_yaml, defaults=before)
-    return (config.decision_period_s, config.controller.approach_speed_m_per_s,
-            config.scene.elongated_ratio)
+    return tuple((s.path, tuple(v) if isinstance(v := s.of(config), list) else v)
+                 for s in POLICY_SETTINGS)
+
+
+def _with_value(config, path, value):
+    head, _, rest = path.partition(".")
+    if rest:
+        value = _with_value(getattr(config, head), rest, value)
+    return dataclasses.replace(config, **{head: value})
+
+
+def _same(a, b) -> bool:
+    return (list(a) == list(b)) if isinstance(a, (list, tuple)) else a == b
 
 
 def config_for_policy(config, policy):
-    """`config` with the policy's own decision period, approach speed and reading of the
-    object's turn, where it has them: a policy acts as it learned to, whatever the
-    evaluation's config says."""
-    period = getattr(policy, "decision_period_s", None)
-    speed = getattr(policy, "approach_speed_m_per_s", None)
-    ratio = getattr(policy, "elongated_ratio", None)
+    """`config` with the policy's own POLICY_SETTINGS where it has them (a copy; `config` is
+    left alone): a policy acts as it learned to, whatever the evaluation's config says."""
     acting = config
-    if period is not None and period != config.decision_period_s:
-        acting = dataclasses.replace(acting, decision_period_s=period)
-    if speed is not None and speed != config.controller.approach_speed_m_per_s:
-        acting = dataclasses.replace(acting, controller=dataclasses.replace(
-            config.controller, approach_speed_m_per_s=speed))
-    if ratio is not None and ratio != config.scene.elongated_ratio:
-        acting = dataclasses.replace(acting, scene=dataclasses.replace(
-            config.scene, elongated_ratio=ratio))
+    for setting in POLICY_SETTINGS:
+        value = getattr(policy, "trained", {}).get(setting.path)
+        if value is not None and not _same(value, setting.of(config)):
+            acting = _with_value(acting, setting.path,
+                                 list(value) if isinstance(value, tuple) else value)
     return acting
+
+
+def acting_key(config) -> tuple:
+    """The POLICY_SETTINGS of `config`, hashable: diagrams built alike share it."""
+    return tuple(tuple(v) if isinstance(v := s.of(config), list) else v
+                 for s in POLICY_SETTINGS)
 
 
 BASELINES = ("scripted", "random", "rules")
@@ -476,10 +507,8 @@ class EvaluationWorld:
 
         source, policy, trial, draw, seed, condition, judge = job
         config = config_for_policy(self.config, policy)
-        # The diagram decides at the policy's rate, approaches at its speed and reads the
-        # object's turn as it does.
-        key = (source, config.decision_period_s, config.controller.approach_speed_m_per_s,
-               config.scene.elongated_ratio)
+        # The diagram decides, approaches and reads the object as the policy does.
+        key = (source,) + acting_key(config)
         if key not in self.diagrams:
             grasp = make_grasp_diagram(config, source_on_this_machine(source))
             self.diagrams[key] = (grasp, Simulator(grasp.diagram))
@@ -733,4 +762,5 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "failures": failures(records),
             "decision_period_s": acting.decision_period_s,
             "approach_speed_m_per_s": acting.controller.approach_speed_m_per_s,
+            "grasp_centre_m": list(acting.controller.grasp_centre_m),
             "ranges": ranges_out, "per_trial": records}

@@ -20,14 +20,18 @@ FINGER_SEGMENTS = tuple(f"{d}_{k}" for d in DIGITS for k in (1, 2, 3))
 HAND_BODIES = ("palm",) + FINGER_SEGMENTS
 
 PALM_HALF_THICKNESS_M = 0.0125
-# The grasp centre in P, 3 cm out of the face and 4.5 cm toward the finger roots (under the
-# knuckles): the fingers come down on the far side of the object, its near side toward the
-# thumb, which curls forward to meet it. With the centre 1.5 cm out (the first choice) the
-# fingertips met a box's far face and swept it toward the wrist, out of reach of the thumb,
-# at friction near 0.5 (scripted box lift 67% of 12 trials over μ 0.5-1.0, now 100%; mug 67%
-# to 83%; banana 42% to 67%; seed 3, together with the thumb closing twice as fast).
+# The grasp centre lies 3 cm out of the palm's face; where along the face is
+# `controller.grasp_centre_m` (x, y in P). With the centre 1.5 cm out (the first choice) the
+# fingertips met a box's far face and swept it toward the wrist, out of reach of the thumb.
 # The approach puts the object under it; the reward's Rp measures the distance to it.
-P_PG = np.array([0.045, 0.0, PALM_HALF_THICKNESS_M + 0.03])
+GRASP_CENTRE_DEPTH_M = PALM_HALF_THICKNESS_M + 0.03
+
+
+def grasp_centre(xy_m) -> np.ndarray:
+    """p_PG: the grasp centre in the palm frame, from its place along the face (x, y)."""
+    return np.array([xy_m[0], xy_m[1], GRASP_CENTRE_DEPTH_M])
+
+
 # How far out of the palm's centre the thumb's and the index's tips meet in the pinch posture:
 # the height of the pinch point (`controller.pinch_point_m` gives x and y; the approach aligns
 # only those).

@@ -2,7 +2,7 @@
 
 R = wp·Rp + wc·Rc + wq·Rq − wv·Rv − we·Re for the decision step that ends now:
 - Rp: the decrease, since the previous decision, of the distance from the object's centre of
-  mass to the grasp centre (hand.P_PG, in the palm frame), m;
+  mass to the grasp centre (`controller.grasp_centre_m`, in the palm frame), m;
 - Rc: the change in the number of finger segments touching the object;
 - Rq: the grasp quality epsilon when a grasp is achieved (epsilon > 0), except while the object
   moves out of the palm along its normal (+z of P) faster than `transient_speed_m_per_s`;
@@ -25,7 +25,6 @@ from pydrake.systems.framework import (BasicVector, Diagram, DiagramBuilder, Lea
                                        ValueProducer)
 from pydrake.systems.primitives import LinearSystem, Multiplexer, Saturation
 
-from grasp import hand
 from grasp.state import FREE_BODY_STATE_SIZE, STATE_SIZE, object_motion
 
 TERM_NAMES = ("Rp", "Rc", "Rq", "Rv", "Re")
@@ -64,10 +63,11 @@ def reward_total(terms, weights) -> float:
 
 
 class RewardSystem(LeafSystem):
-    def __init__(self, reward_config, decision_period_s, p_BoBcm_B):
+    def __init__(self, reward_config, decision_period_s, p_BoBcm_B, p_PG):
         super().__init__()
         self.set_name("reward")
         self._config = reward_config
+        self._p_PG = np.asarray(p_PG, dtype=float)  # the grasp centre, in the palm frame
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._state_port = self.DeclareVectorInputPort(name="state", size=STATE_SIZE)
         self._object_port = self.DeclareVectorInputPort(name="object_state",
@@ -88,7 +88,7 @@ class RewardSystem(LeafSystem):
         self.DeclareVectorOutputPort("reward", 1, self._output_total, {self._terms.ticket()})
 
     def _measure(self, context):
-        distance = np.linalg.norm(self._state_port.Eval(context)[:3] - hand.P_PG)
+        distance = np.linalg.norm(self._state_port.Eval(context)[:3] - self._p_PG)
         return np.array([distance, self._count_port.Eval(context)[0],
                          self._effort_port.Eval(context)[0]])
 

@@ -84,7 +84,7 @@ def test_approach_brings_the_grasp_centre_over_the_object(config):
     grasp, context, q0, q1 = _run(config, "approach", seconds=2.0)
     state = grasp.diagram.GetOutputPort("state").Eval(context)
     # The object's centre of mass under the grasp centre, the palm face just above its top.
-    np.testing.assert_allclose(state[:2], hand.P_PG[:2], atol=0.003)
+    np.testing.assert_allclose(state[:2], config.controller.grasp_centre_m, atol=0.003)
     box_top_in_P = state[2] - 0.05  # the box's centre of mass is 5 cm below its top
     expected = hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m
     assert abs(box_top_in_P - expected) < 0.003
@@ -126,13 +126,13 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, nar
     config.scene.object = name
     config.scene.palm_start_xyz_m = [0.0, 0.0, 0.3]
     state = landed(config)
-    under = config.controller.pinch_point_m if narrow else hand.P_PG[:2]
+    under = config.controller.pinch_point_m if narrow else config.controller.grasp_centre_m
     np.testing.assert_allclose(state[:2], under, atol=0.003)
     gap = state[STATE_NAMES.index("gap_PO_z")]
     assert gap == pytest.approx(hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m,
                                 abs=0.003)
     config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object
-    np.testing.assert_allclose(landed(config)[:2], hand.P_PG[:2], atol=0.003)
+    np.testing.assert_allclose(landed(config)[:2], config.controller.grasp_centre_m, atol=0.003)
 
 
 def _palm_above_landing_after_approach(config, seconds):
@@ -150,7 +150,7 @@ def _palm_above_landing_after_approach(config, seconds):
     simulator.AdvanceTo(seconds)
     state = grasp.diagram.GetOutputPort("state").Eval(context)
     landed_z = 0.05 + hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m
-    return state[2] - landed_z, np.linalg.norm(state[:2] - hand.P_PG[:2])
+    return state[2] - landed_z, np.linalg.norm(state[:2] - config.controller.grasp_centre_m)
 
 
 def test_the_learner_alones_approach_lands_in_one_decision_from_the_far_corner(config):

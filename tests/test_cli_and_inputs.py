@@ -135,6 +135,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("scene: {elongated_ratio: 0.5}\n", "scene.elongated_ratio must be 0 (never) or a number >= 1"),
     ("scene: {elongated_ratio: .inf}\n", "scene.elongated_ratio must be 0 (never) or a number >= 1"),
     ("controller: {pinch_point_m: [0.03]}\n", "controller.pinch_point_m must be two finite numbers"),
+    ("controller: {grasp_centre_m: [0.06, 0.0, 0.03]}\n",
+     "controller.grasp_centre_m must be two finite numbers"),
     # The validation set is never the test's draws.
     ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
      "learner.validation_seed must differ from demo.seed"),
@@ -284,7 +286,7 @@ def test_merge_writes_one_policy_of_runs_trained_apart_and_refuses_what_cannot_b
                           ([str(table(tmp_path / "slow.npz", 0.0, decision_period_s=0.5)),
                             str(table(tmp_path / "framed.npz", 1.0, decision_period_s=0.5,
                                       elongated_ratio=0.0))],
-                           "framed.npz: it read objects' turns with scene.elongated_ratio 0.0"),
+                           "framed.npz: it reads an object's turn with scene.elongated_ratio 0, "),
                           ([str(a), str(tmp_path / "missing.npz")], "no such policy file"),
                           ([str(a), str(other)], "is one of the policies merged")):
         code, _, err = run_cli(["merge", "--out", str(other), *args], capsys)

@@ -238,7 +238,8 @@ def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name
     from grasp.state import STATE_NAMES
 
     source = resolve_object(name)
-    grasp = make_grasp_diagram(config_for(source.path), source)
+    config = config_for(source.path)
+    grasp = make_grasp_diagram(config, source)
     context = grasp.diagram.CreateDefaultContext()
     _, p_WO, _ = object_motion(grasp.diagram.GetOutputPort("object_state").Eval(context),
                                grasp.object_body.default_com())
@@ -246,8 +247,9 @@ def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name
     assert top_z == pytest.approx(height_m, abs=0.003)
     rules = make_policy("rules").q
     for gap, chosen in ((0.0165, landed), (0.05, "approach")):  # landed; 5 cm above the top
-        # Wrist at 0: x_P = x_W, z_P = -z_W; the grasp centre 4.5 cm along x_P over the object.
-        grasp.set_hand_start(context, [p_WO[0] - 0.045, p_WO[1], top_z + gap], 0.0, "open")
+        # Wrist at 0: x_P = x_W, z_P = -z_W; the grasp centre over the object.
+        x_PG = config.controller.grasp_centre_m[0]
+        grasp.set_hand_start(context, [p_WO[0] - x_PG, p_WO[1], top_z + gap], 0.0, "open")
         state = grasp.diagram.GetOutputPort("state").Eval(context)
         assert state[STATE_NAMES.index("gap_PO_z")] == pytest.approx(gap, abs=1e-6)
         assert ACTION_NAMES[rules.greedy(state)] == chosen, (name, gap)

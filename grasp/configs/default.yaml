@@ -20,6 +20,7 @@ controller:
   approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
   narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
+  grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
   # moves; the others keep their targets.
   postures:
@@ -132,9 +133,9 @@ learner:
     - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 30.0}
     - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 30.0}
     - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 20.0}
-    - {where: "abs(yaw_HO) <= 0.2 and gap_PO_z < 0.02 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
+    - {where: "abs(yaw_HO) <= 0.2 and gap_PO_z < 0.02 and abs(v_PO_z) < 0.01 and p_PO_x > 0.05 and p_PO_x < 0.07 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
     - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
-    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045 and abs(v_PO_z) < 0.01 and p_PO_x > 0.035 and p_PO_x < 0.055 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045 and abs(v_PO_z) < 0.01 and p_PO_x > 0.05 and p_PO_x < 0.07 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045", prefer: pinch, by: 80.0}
     # A narrow upright (e_PO_x, e_PO_y under controller.narrow_reach_m: the 2.4 cm thin
     # cylinder) is brought under the pinch point and pinched there, whatever its height.
