@@ -31,9 +31,12 @@ def test_scripted_grasp_lifts_and_holds(name, yaw):
     assert summary["clearance_m"] >= 0.05, "lifted at least 5 cm off the table"
     assert summary["slip_m"] < 0.01, "under 1 cm of slip relative to the palm"
     assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
-    # The firm grip presses up to 61 N with one part (the mug's thumb); at the hand's and the
-    # object's 50,000 N/m in series (25,000 N/m) point contact sinks 2.4 mm there.
-    assert summary["max_object_depth_m"] <= 0.003  # measured: 2.67 mm on the mug at yaw 0
+    # The firm grip presses up to 80 N with one part (the mug's thumb at yaw 0); at the hand's
+    # and the object's 50,000 N/m in series (25,000 N/m) point contact sinks 3.2 mm there. The
+    # box at yaw 0 is squeezed across by the index's and the little finger's tips, about 110 N
+    # each, 4.3 mm deep (with the grasp centre at the finger roots it was held by thumb, index
+    # and middle nearly on a line, 2.67 mm at most, and slipped more).
+    assert summary["max_object_depth_m"] <= 0.0045  # measured: 4.3 mm on the box at yaw 0
     assert summary["max_table_depth_m"] <= 0.002
     # The thumb and another digit press on it through the hold.
     pressing = summary["pressing_N"]

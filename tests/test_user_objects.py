@@ -315,13 +315,28 @@ def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
 SODA_SDF = user_sdf(cylinder(0.031, 0.12), mass=0.35, inertia=(5.04e-4, 5.04e-4, 1.68e-4))
 
 
-@pytest.mark.parametrize("config_name, held", [("even_thumb.yaml", False), (None, True)])
-def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_name, held):
-    # Development draw 0 (hand-object friction 0.61): with the thumb's servos as stiff as the
-    # fingers' the four fingers closing on the can's far side push it past the thumb toward
-    # the wrist and it is not lifted; with the shipped thumb it is lifted and held through the
-    # pushes.
+def under_the_finger_roots(config):
+    """The config with the grasp centre at the finger roots (4.5 cm toward the fingers, the
+    centre before 6 cm) and the rules' landing windows with it."""
+    config.controller.grasp_centre_m = [0.045, 0.0]
+    for rule in config.learner.strategies:
+        rule.where = rule.where.replace("p_PO_x > 0.05 and p_PO_x < 0.07",
+                                        "p_PO_x > 0.035 and p_PO_x < 0.055")
+    return config
+
+
+@pytest.mark.parametrize("config_name, roots, held", [("even_thumb.yaml", True, False),
+                                                      (None, True, True),
+                                                      ("even_thumb.yaml", False, True)])
+def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_name, roots, held):
+    # Development draw 0 (hand-object friction 0.61). With the can under the finger roots and
+    # the thumb's servos as stiff as the fingers', the four fingers closing on its far side
+    # push it past the thumb toward the wrist and it is not lifted; with the shipped thumb it
+    # is lifted and held through the pushes. Under the shipped grasp centre, 1.5 cm farther
+    # along the fingers, the even thumb holds it too.
     config = shipped_config(config_name)
+    if roots:
+        config = under_the_finger_roots(config)
     grasp = make_grasp_diagram(config, resolve_object(write("soda", SODA_SDF)))
     record = rules_trial(config, grasp)
     assert record["error"] is None
@@ -339,18 +354,46 @@ ZUCCHINI_SDF = """<?xml version="1.0"?>
 </link></model></sdf>"""
 
 
-@pytest.mark.parametrize("elongated_ratio, lifted", [(0.0, False), (2.0, True)])
+def reach_across_at_first_close(config, grasp):
+    """e_PO_y (how far the object reaches across the fingers) when the rules first close or
+    pinch on development draw 0."""
+    from grasp.actions import ACTION_NAMES
+    from grasp.episode import DecisionLoop
+    from grasp.evaluation import make_policy
+    from grasp.state import STATE_NAMES
+
+    loop = DecisionLoop(grasp, Simulator(grasp.diagram))
+    loop.begin(trial_start(grasp, trial_draws(1001, 1, config.evaluation)[0], "static",
+                           config.evaluation))
+    rules = make_policy("rules", config)
+    rules.reset(1001)
+    state = loop.state()
+    for k in range(int(config.evaluation.episode_time_s / loop.dt)):
+        action = rules.act(k * loop.dt, state, False)
+        if ACTION_NAMES[action] in ("close", "pinch"):
+            return state[STATE_NAMES.index("e_PO_y")]
+        state = loop.advance(action).state
+    raise AssertionError("the rules never closed")
+
+
+@pytest.mark.parametrize("elongated_ratio", [0.0, 2.0])
 def test_a_long_object_drawn_along_its_x_is_laid_across_the_fingers_and_lifted(
-        write, elongated_ratio, lifted):
+        write, elongated_ratio):
     # Read in its author's frame (a ratio of 0), the turn rules square its x axis to the hand,
-    # which lays it along the fingers, and the hand closes beside it (development draws: 0 of
-    # 10 lifted); read along its long axis, it is laid across them and pinched, as the banana
-    # is (9 of 10). Development draw 0.
+    # which lays it along the fingers (development draws: 4 of 10 lifted); read along its long
+    # axis, it is laid across them and pinched, as the banana is, and lifted. Development
+    # draw 0: reaching 3.3 cm across the fingers (its radius, and the turn the rules leave
+    # within their ±0.2 rad), within the palm's half-width, or 8.8 cm (half its length).
     config = load_config()
     config.scene.elongated_ratio = elongated_ratio
     grasp = make_grasp_diagram(config, resolve_object(write("zucchini", ZUCCHINI_SDF)))
-    record = rules_trial(config, grasp)
-    assert record["error"] is None and record["lift_success"] is lifted, record
+    across = reach_across_at_first_close(config, grasp)
+    if elongated_ratio == 0.0:
+        assert across < 0.045, across
+    else:
+        assert across > 0.07, across
+        record = rules_trial(config, grasp)
+        assert record["error"] is None and record["lift_success"], record
 
 
 # The same zucchini with the turn on its link instead of on its geometry.
