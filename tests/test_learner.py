@@ -33,7 +33,8 @@ def test_frozen_learner_picks_the_greedy_action_and_changes_nothing():
     i = q.add(start)
     q.values[i, action_index("approach")] = 1.0
     before = q.values.copy()
-    grasp, context, learner, _ = run_with(q, LearningSettings(training=False), 0.55)
+    # The approach first brings the grasp centre over the box (6 cm), then descends.
+    grasp, context, learner, _ = run_with(q, LearningSettings(training=False), 0.85)
     assert grasp.diagram.GetOutputPort("action").Eval(context)[0] == action_index("approach")
     assert grasp.diagram.GetOutputPort("active_action").Eval(context)[0] == action_index(
         "approach")

@@ -285,7 +285,8 @@ def test_a_grasp_is_rewarded_only_when_it_holds_through_the_lift(tmp_path):
     (record,) = [json.loads(x) for x in (tmp_path / "held" / "episodes.jsonl").read_text()
                  .splitlines()]
     assert record["end"] == "grasp" and record["grasp_tests"] == 1 and record["Rq"] > 0
-    # The same grasp on an object ten times as heavy as the evaluation ever draws slips out.
+    # The same grasp on the box made 40 times as heavy (6 kg; the evaluation draws at most 1.5
+    # times its mass) slips out: wrapped by all five digits it holds 25 times (3.75 kg).
     world = TrainingWorld(config)
     plant = world.grasp.plant
     body = world.grasp.object_body
@@ -296,7 +297,7 @@ def test_a_grasp_is_rewarded_only_when_it_holds_through_the_lift(tmp_path):
         plant_context = plant.GetMyMutableContextFromRoot(context)
         M = body.CalcSpatialInertiaInBodyFrame(plant_context)
         body.SetSpatialInertiaInBodyFrame(plant_context, SpatialInertia(
-            15 * M.get_mass(), M.get_com(), M.get_unit_inertia()))
+            40 * M.get_mass(), M.get_com(), M.get_unit_inertia()))
         return context
 
     world.start_context = heavy_start
