@@ -98,7 +98,7 @@ class ControllerConfig:
     # the palm frame (x, y; the finger roots lie at x = 4.5 cm): under the fingers' proximal
     # segments, so that they close around its far side and the thumb meets its near side.
     # Under the finger roots (x 4.5 cm) the closing fingertips swept a small cube toward the
-    # wrist and held a box face-on on a line of three contacts (README, "Basis actions").
+    # wrist and held a box face-on on a line of three contacts (README, "The test set").
     grasp_centre_m: list[float] = field(default_factory=lambda: [0.06, 0.0])
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)

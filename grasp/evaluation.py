@@ -291,8 +291,12 @@ def _trained_settings(config_yaml):
     before.scene.elongated_ratio = 0.0
     before.controller.grasp_centre_m = [0.045, 0.0]
     config = config_from_yaml(config_yaml, defaults=before)
-    return tuple((s.path, tuple(v) if isinstance(v := s.of(config), list) else v)
-                 for s in POLICY_SETTINGS)
+    return tuple((s.path, _frozen(s.of(config))) for s in POLICY_SETTINGS)
+
+
+def _frozen(value):
+    """A setting's value, hashable (a list as a tuple), so that values compare and key."""
+    return tuple(value) if isinstance(value, list) else value
 
 
 def _with_value(config, path, value):
@@ -302,17 +306,13 @@ def _with_value(config, path, value):
     return dataclasses.replace(config, **{head: value})
 
 
-def _same(a, b) -> bool:
-    return (list(a) == list(b)) if isinstance(a, (list, tuple)) else a == b
-
-
 def config_for_policy(config, policy):
     """`config` with the policy's own POLICY_SETTINGS where it has them (a copy; `config` is
     left alone): a policy acts as it learned to, whatever the evaluation's config says."""
     acting = config
     for setting in POLICY_SETTINGS:
         value = getattr(policy, "trained", {}).get(setting.path)
-        if value is not None and not _same(value, setting.of(config)):
+        if value is not None and value != _frozen(setting.of(config)):
             acting = _with_value(acting, setting.path,
                                  list(value) if isinstance(value, tuple) else value)
     return acting
@@ -320,8 +320,7 @@ def config_for_policy(config, policy):
 
 def acting_key(config) -> tuple:
     """The POLICY_SETTINGS of `config`, hashable: diagrams built alike share it."""
-    return tuple(tuple(v) if isinstance(v := s.of(config), list) else v
-                 for s in POLICY_SETTINGS)
+    return tuple(_frozen(s.of(config)) for s in POLICY_SETTINGS)
 
 
 BASELINES = ("scripted", "random", "rules")
