@@ -235,7 +235,8 @@ def bench_learner(out=print, episodes=32):
         if label == "10k":
             tables["_shipped"] = QFunction(q.state_names, q.action_names, scales, 1e-9,
                                            reach=shipped.reach, neighbours=shipped.neighbours,
-                                           kernel_width=shipped.kernel_width)
+                                           kernel_width=shipped.kernel_width,
+                                           kernel_read=shipped.kernel_read)
         for suffix, table in tables.items():
             for state in np.vstack([real, jittered])[:size]:
                 table.add(state)

@@ -18,6 +18,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from grasp import hand
 from grasp.actions import FINGER_ACTIONS
+from grasp.qfunction import KERNEL_READS
 from grasp.strategy import StrategyError, parse_rule
 from grasp.workers import BACKENDS, split_address
 
@@ -206,6 +207,10 @@ class LearnerConfig:
     # units) and by how often each action was tried there.
     neighbours: int = 1
     kernel_width: float = 1.0
+    # What that average is of (grasp.qfunction, `_kernel_values`): each action's values where
+    # it was tried ("values"), or its advantage over the best action tried at the same stored
+    # state ("advantages"), so that actions are compared where they were tried together.
+    kernel_read: str = "values"
     scale_position_m: float = 0.01
     scale_velocity_m_per_s: float = 0.05
     scale_angle_rad: float = 0.3
@@ -484,6 +489,9 @@ def _validate_learner(config: GraspConfig):
     if not (math.isfinite(L.exploration_hold) and L.exploration_hold >= 1):
         raise ConfigError(f"learner.exploration_hold must be a number >= 1, got "
                           f"{L.exploration_hold!r}")
+    if L.kernel_read not in KERNEL_READS:
+        raise ConfigError(f"learner.kernel_read must be one of {', '.join(KERNEL_READS)}, got "
+                          f"{L.kernel_read!r}")
     if L.grasp_test not in GRASP_TESTS:
         raise ConfigError(f"learner.grasp_test must be one of {', '.join(GRASP_TESTS)}, got "
                           f"{L.grasp_test!r}")

@@ -78,12 +78,10 @@ class LearnerSystem(LeafSystem):
         return self._random() / 2.0**32  # mt19937 draws 32-bit integers
 
     def choose(self, values, previous_action=0, exploring=0, first=False):
-        """(action, exploratory decisions left). Frozen: the first action of highest value.
-        Training: ε-greedy, an exploratory action held for a geometric number of decisions
-        (mean `exploration_hold`), and ties among the best broken at random, so that a new
-        region of equal values is not met with the first action alone."""
-        if not self.settings.training:
-            return int(np.argmax(values)), 0
+        """(action, exploratory decisions left) in training: ε-greedy, an exploratory action
+        held for a geometric number of decisions (mean `exploration_hold`), and ties among the
+        best broken at random, so that a new region of equal values is not met with the first
+        action alone. (Frozen, the learner acts by QFunction.greedy.)"""
         if exploring > 0:
             return int(previous_action), exploring - 1
         if (first and self.settings.exploring_starts) or \
@@ -119,11 +117,13 @@ class LearnerSystem(LeafSystem):
             if self.settings.exploration_bonus > 0:
                 values = values + self.settings.exploration_bonus / np.sqrt(1.0 + tries)
         else:
-            index, distance = self.q.nearest(state)
-            values = self.q.q_near(index, distance, state)
+            index, _ = self.q.nearest(state)
         exploring = context.get_discrete_state(self._exploring).get_value()[0]
-        action, exploring = self.choose(values, previous_action, int(exploring),
-                                        first=previous_index < 0)
+        if self.settings.training:
+            action, exploring = self.choose(values, previous_action, int(exploring),
+                                            first=previous_index < 0)
+        else:  # frozen: the greedy action, as a frozen policy outside the diagram reads it
+            action, exploring = self.q.greedy(state), 0
         discrete_state.set_value(self._exploring, [float(exploring)])
         reward = self._reward_port.Eval(context)[0] if previous_index >= 0 else None
         if self.recording:

@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from grasp.atomic import atomic_output
 
 FORMAT_VERSION = 1
+KERNEL_READS = ("values", "advantages")
 
 
 class PolicyFileError(ValueError):
@@ -37,7 +38,7 @@ def _widened(bound):
 class QFunction:
     def __init__(self, state_names, action_names, scales, novelty_threshold, *,
                  initial_value=0.0, rebuild_every=128, metadata=None, reach=np.inf,
-                 neighbours=1, kernel_width=1.0):
+                 neighbours=1, kernel_width=1.0, kernel_read="values"):
         self.state_names = tuple(state_names)
         self.action_names = tuple(action_names)
         self.scales = np.asarray(scales, dtype=float)
@@ -66,6 +67,13 @@ class QFunction:
                              f"{neighbours} and {kernel_width}")
         self.neighbours = int(neighbours)
         self.kernel_width = float(kernel_width)
+        # What the kernel averages (see `_kernel_values`): each action's values where it was
+        # tried ("values"), or its advantage over the best action tried at the same stored
+        # state, added to the average of those bests ("advantages").
+        if kernel_read not in KERNEL_READS:
+            raise ValueError(f"kernel_read must be one of {', '.join(KERNEL_READS)}, got "
+                             f"{kernel_read!r}")
+        self.kernel_read = kernel_read
         self.initial_value = float(initial_value)
         self.rebuild_every = int(rebuild_every)
         self.metadata = dict(metadata or {})
@@ -184,21 +192,40 @@ class QFunction:
         return indices, distances
 
     def _kernel_values(self, state):
-        """Per action, the visit- and distance-weighted average of the learned values of the
-        k nearest stored states within reach (the initial value where none tried it), and
-        the distance-weighted count of those tries."""
+        """Per action, what the k nearest stored states within reach say of its value (the
+        initial value where none tried it), and the distance-weighted count of those tries.
+
+        "values": the visit- and distance-weighted average of the action's learned values.
+        Each action is averaged over the neighbours where it was tried, and those differ from
+        action to action: one tried only at a neighbour far off, where values run high, reads
+        that neighbour's value whole, and can outbid an action tried at every neighbour.
+        "advantages": the action's value less the best tried at the same neighbour, averaged
+        the same way, plus the distance-weighted average of the neighbours' bests: actions are
+        compared where they were tried together."""
         indices, distances = self._k_nearest_scaled(self.scale(state), self.neighbours,
                                                     self.reach)
         if not len(indices):  # no stored state within reach: what an empty average gives
             return np.full(len(self.action_names), self.initial_value), \
                 np.zeros(len(self.action_names))
         kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)[:, None]
-        weights = kernel * self._visits.take(indices, axis=0)
+        visits = self._visits.take(indices, axis=0)
+        weights = kernel * visits
         total = np.add.reduce(weights, axis=0)
         learned = self._values.take(indices, axis=0)
         learned -= self._bonus.take(indices, axis=0)
-        learned *= weights
         tried = total > 0
+        if self.kernel_read == "advantages":
+            best = np.where(visits > 0, learned, -np.inf).max(axis=1)
+            some = np.isfinite(best)  # a neighbour where something was tried
+            if not some.any():
+                return np.full(len(self.action_names), self.initial_value), total
+            best = np.where(some, best, 0.0)
+            value = (kernel[:, 0] @ best) / kernel[some, 0].sum()
+            learned -= best[:, None]
+            learned *= weights
+            read = value + np.add.reduce(learned, axis=0) / np.where(tried, total, 1.0)
+            return np.where(tried, read, self.initial_value), total
+        learned *= weights
         if tried.all():
             return np.add.reduce(learned, axis=0) / total, total
         average = np.add.reduce(learned, axis=0) / np.where(tried, total, 1.0)
@@ -308,7 +335,14 @@ class QFunction:
         return self.q_near(index, distance, state)
 
     def greedy(self, state) -> int:
-        """The action of highest value, Q(s, ·) as `q` reads it (the first of equals)."""
+        """The action of highest value, Q(s, ·) as `q` reads it; of equals, the one tried most
+        near s (then the first). The advantages read gives equal values to actions that were
+        each the best wherever tried: the evidence, not the action's number, decides."""
+        if self.neighbours > 1 and self._size:
+            learned, tries = self._kernel_values(state)
+            values = learned + self.rule_bonus(state)
+            best = np.flatnonzero(values == values.max())
+            return int(best[np.argmax(tries[best])])
         return int(np.argmax(self.q(state)))
 
     def learned_values(self, index):
@@ -342,7 +376,7 @@ class QFunction:
 
     # --- runs trained apart, read as one ----------------------------------------------
     _READ_SETTINGS = ("state_names", "action_names", "novelty_threshold", "initial_value",
-                      "reach", "neighbours", "kernel_width")
+                      "reach", "neighbours", "kernel_width", "kernel_read")
 
     @classmethod
     def union(cls, tables, names=None):
@@ -350,7 +384,7 @@ class QFunction:
         other machines), each with its values, tries and rule amounts as they were. With
         several neighbours a read then averages the evidence of every run near the state
         read, weighted as within one run. The tables must read alike (names, scales, h,
-        reach, neighbours, kernel width, initial value, rules); `names` (one per table, for
+        reach, neighbours, kernel width and read, initial value, rules); `names` (one per table, for
         the error) default to their positions."""
         tables = list(tables)
         if not tables:
@@ -379,7 +413,8 @@ class QFunction:
         union = cls(first.state_names, first.action_names, first.scales,
                     first.novelty_threshold, initial_value=first.initial_value,
                     rebuild_every=first.rebuild_every, metadata=metadata, reach=first.reach,
-                    neighbours=first.neighbours, kernel_width=first.kernel_width)
+                    neighbours=first.neighbours, kernel_width=first.kernel_width,
+                    kernel_read=first.kernel_read)
         for table in tables:
             union._append(table.states, table.values, table.visits, table.bonus)
         union.rules = list(first.rules)
@@ -403,6 +438,7 @@ class QFunction:
             "novelty_threshold": self.novelty_threshold, "initial_value": self.initial_value,
             "reach": self.reach if np.isfinite(self.reach) else None,
             "neighbours": self.neighbours, "kernel_width": self.kernel_width,
+            "kernel_read": self.kernel_read,
             "rebuild_every": self.rebuild_every, "size": self._size, "config": self.metadata,
             "strategies": [{"where": r.where, "prefer": self.action_names[r.action],
                             "by": r.amount} for r in self.rules],
@@ -452,6 +488,7 @@ class QFunction:
                 reach=np.inf if metadata.get("reach") is None else metadata["reach"],
                 neighbours=metadata.get("neighbours", 1),
                 kernel_width=metadata.get("kernel_width", 1.0),
+                kernel_read=metadata.get("kernel_read", "values"),
                 rebuild_every=metadata["rebuild_every"], metadata=metadata["config"])
         states, values, visits = arrays["states"], arrays["values"], arrays["visits"]
         bonus = arrays["bonus"]

@@ -55,7 +55,8 @@ def state_scales(learner_config) -> np.ndarray:
 def make_qfunction(config: GraspConfig) -> QFunction:
     L = config.learner
     q = QFunction(STATE_NAMES, ACTION_NAMES, state_scales(L), L.novelty_threshold,
-                  reach=L.reach, neighbours=L.neighbours, kernel_width=L.kernel_width)
+                  reach=L.reach, neighbours=L.neighbours, kernel_width=L.kernel_width,
+                  kernel_read=L.kernel_read)
     for rule in rules_from_config(config.learner.strategies):
         q.inject(rule)
     return q

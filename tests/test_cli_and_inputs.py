@@ -141,6 +141,7 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("learner: {validation_trials: 2, validation_seed: 4}\ndemo: {seed: 4}\n",
      "learner.validation_seed must differ from demo.seed"),
     ("learner: {grasp_test: squeeze}\n", "learner.grasp_test must be one of none, lift, shake"),
+    ("learner: {kernel_read: means}\n", "learner.kernel_read must be one of values, advantages"),
     ("learner: {trace_decay: 1.5}\n", "learner.trace_decay must be in [0, 1]"),
     ("learner: {neighbours: 0}\n", "learner.neighbours"),
     ("learner: [1, 2\n", "config.yaml"),

@@ -262,6 +262,55 @@ def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_pat
         make_q(neighbours=0)
 
 
+def test_the_advantage_read_compares_actions_where_they_were_tried_together(tmp_path):
+    """An action tried only at a far neighbour, where values run high, reads that value whole
+    (the values read) and outbids the action tried where the query lies, though at the far
+    neighbour it lost to it; the advantages read compares them there."""
+    open_, approach = ACTION_NAMES.index("open"), ACTION_NAMES.index("approach")
+    here, far = np.zeros(STATE_SIZE), np.zeros(STATE_SIZE)
+    far[0] = 0.02  # 2 scale units: kernel e^-2 at width 1
+    w = np.exp(-2.0)
+    reads = {}
+    for read in ("values", "advantages"):
+        q = make_q(h=0.5, neighbours=2, kernel_width=1.0, kernel_read=read)
+        a, b = q.add(here), q.add(far)
+        q.update(a, approach, 50.0, 1.0)
+        q.update(b, approach, 80.0, 1.0)
+        q.update(b, open_, 66.0, 1.0)
+        reads[read] = q.learned(here)
+        q.save(tmp_path / f"{read}.npz")
+        assert QFunction.load(tmp_path / f"{read}.npz").learned(here) == pytest.approx(reads[read])
+        assert q.greedy(here) == (open_ if read == "values" else approach)
+    best = (50.0 + 80.0 * w) / (1.0 + w)  # the neighbours' bests, kernel-weighted
+    assert reads["values"][approach] == pytest.approx(best)
+    assert reads["values"][open_] == pytest.approx(66.0)
+    assert reads["advantages"][approach] == pytest.approx(best)  # the best at both
+    assert reads["advantages"][open_] == pytest.approx(best + 66.0 - 80.0)
+    assert reads["advantages"][0] == 0.0  # tried nowhere: the initial value
+    # Two actions each the best wherever tried read alike: the one tried nearer is chosen,
+    # not the first (`hold`, which would hold the open hand where it is).
+    q = make_q(h=0.5, neighbours=2, kernel_width=1.0, kernel_read="advantages")
+    a, b = q.add(here), q.add(far)
+    q.update(a, approach, 50.0, 1.0)
+    q.update(b, 0, 80.0, 1.0)
+    assert q.learned(here)[0] == q.learned(here)[approach] == pytest.approx(best)
+    assert q.greedy(here) == approach
+    # A file from before the option reads as it was trained: each action's own values.
+    import json
+    q.save(tmp_path / "before.npz")
+    with np.load(tmp_path / "before.npz") as data:
+        arrays = dict(data)
+    metadata = json.loads(str(arrays["metadata"]))
+    del metadata["kernel_read"]
+    arrays["metadata"] = np.array(json.dumps(metadata))
+    np.savez(tmp_path / "before.npz", **arrays)
+    assert QFunction.load(tmp_path / "before.npz").kernel_read == "values"
+    with pytest.raises(ValueError, match="kernel_read must be one of values, advantages"):
+        make_q(neighbours=2, kernel_read="means")
+    with pytest.raises(ValueError, match="its kernel_read \\(advantages\\) is not"):
+        QFunction.union([make_q(neighbours=2), make_q(neighbours=2, kernel_read="advantages")])
+
+
 def test_a_variable_of_infinite_scale_is_kept_for_the_rules_but_never_compared(tmp_path):
     gap = STATE_NAMES.index("gap_PO_z")
     scales = SCALES.copy()
