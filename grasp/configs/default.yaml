@@ -154,6 +154,7 @@ learner:
   exploration_hold: 4.0    # an exploratory action is held for 4 decisions on average
   neighbours: 16           # values read from the 16 nearest stored states, kernel-weighted
   kernel_width: 1.5
+  kernel_read: advantages  # actions compared where they were tried together
   discount: 0.98
   scale_angle_rad: 3.0     # a turn of the object matters less than a centimetre of the palm
   scale_joint_rad: 0.5

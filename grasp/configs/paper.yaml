@@ -18,6 +18,7 @@ learner:
   exploration_hold: 1.0
   neighbours: 1
   kernel_width: 1.0
+  kernel_read: values
   discount: 0.9
   scale_angle_rad: 0.3
   scale_joint_rad: 0.2
