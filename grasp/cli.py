@@ -576,7 +576,8 @@ def make_parser():
                     "values and tries. With the shipped read (learner.neighbours > 1) a "
                     "state's values then average the evidence of every run near it. The "
                     "policies must read alike: the same state and action names, scales, "
-                    "novelty threshold, reach, neighbours, kernel width and strategy rules.")
+                    "novelty threshold, reach, neighbours, kernel width and read, and strategy "
+                    "rules.")
     merge.add_argument("policies", nargs="+", metavar="POLICY",
                        help="two or more policy files (.npz from grasp train)")
     merge.add_argument("--out", required=True, metavar="FILE",
