@@ -384,8 +384,8 @@ class QFunction:
         other machines), each with its values, tries and rule amounts as they were. With
         several neighbours a read then averages the evidence of every run near the state
         read, weighted as within one run. The tables must read alike (names, scales, h,
-        reach, neighbours, kernel width and read, initial value, rules); `names` (one per table, for
-        the error) default to their positions."""
+        reach, neighbours, kernel width and read, initial value, rules); `names` (one per
+        table, for the error) default to their positions."""
         tables = list(tables)
         if not tables:
             raise ValueError("union: no tables given")
