@@ -16,6 +16,7 @@ thresholds; its first version allowed 10 cm and any turn). DexGraspBench's hand 
 space; this one is held by its servos, so the motion is measured in the palm's frame.
 """
 
+import copy
 import dataclasses
 import functools
 import math
@@ -239,8 +240,42 @@ class GreedyPolicy(KeepsItsGrasp):
         self.q, self.name = q, name
         self.trained = trained_settings(q)
 
+    # Its choice depends on the decision's time, state and grasp alone: see `replays`.
+    replayable = True
+
     def choose(self, state) -> int:
         return self.q.greedy(state)
+
+
+def replays(policy, trace, seed) -> bool:
+    """Whether `policy` (one whose choices depend on what it is given alone: `replayable`)
+    makes every decision of `trace` as recorded (`run_trial`'s, from the trial seeded `seed`).
+    If so, its own trial from that draw on that diagram would be that trial, step for step:
+    the simulation is the same function of the same actions."""
+    if not getattr(policy, "replayable", False):
+        return False
+    policy.reset(seed)
+    try:
+        return all(policy.act(time_s, state, grasped) == action
+                   for time_s, state, grasped, action in trace)
+    except Exception:  # noqa: BLE001: a policy that raises here runs its own trial
+        return False
+
+
+def judged_alike(made: "JudgeSettings", wanted: "JudgeSettings") -> bool:
+    """Whether a trial judged by `made` tells what one judged by `wanted` would: the same
+    lift and pushes, and the standard test as `made` ran it or not asked for."""
+    plain = functools.partial(dataclasses.replace, standard_push_time_s=0.0)
+    return plain(made) == plain(wanted) and wanted.standard_push_time_s in (
+        0.0, made.standard_push_time_s)
+
+
+def as_judged(record, judge: "JudgeSettings") -> dict:
+    """A trial's record as `judge` (judged_alike with the trial's) would have written it."""
+    record = copy.deepcopy(record)
+    if judge.standard_push_time_s == 0.0:
+        record.update(standard_shake_success=None, standard_shake=None)
+    return record
 
 
 @dataclass(frozen=True)
@@ -436,10 +471,11 @@ def trial_start(grasp, draw: TrialDraw, condition, ranges, wrist_rad=0.0, postur
 
 
 def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition="static",
-              judge_settings=JudgeSettings(), recorder=None):
+              judge_settings=JudgeSettings(), recorder=None, trace=None):
     """One trial: place the object and the hand, run the policy's episode, judge the grasp.
     A trial that fails (a solver error, a non-finite state, a policy that raises) is a failed
-    trial whose record says why (`error`); it never stops the evaluation."""
+    trial whose record says why (`error`); it never stops the evaluation. `trace`, a list when
+    given, gets each decision as (time_s, state, grasped, action): what `replays` reads."""
     record = {"condition": condition, "palm_offset_m": list(draw.palm_offset_m),
               "yaw_rad": draw.yaw_rad, "mass_scale": draw.mass_scale,
               "friction": draw.friction}
@@ -455,15 +491,22 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
         recorder.start()
     steps = int(round(ranges.episode_time_s / loop.dt))
     time_to_grasp, deepest = None, 0.0
+
+    def decide(time_s, state, grasped):
+        action = policy.act(time_s, state, grasped)
+        if trace is not None:
+            trace.append((time_s, state, grasped, action))
+        return action
+
     try:
-        action = policy.act(0.0, loop.state(), False)
+        action = decide(0.0, loop.state(), False)
         for k in range(1, steps + 1):
             decision = loop.advance(action)
             if time_to_grasp is None and decision.epsilon > 0:
                 time_to_grasp = k * loop.dt
             deepest = max(deepest, probe.sample(live, 0, "").max_object_depth_m)
             if k < steps:
-                action = policy.act(k * loop.dt, decision.state, decision.terms[RQ] > 0)
+                action = decide(k * loop.dt, decision.state, bool(decision.terms[RQ] > 0))
         outputs = grasp.diagram.GetOutputPort
         record.update(epsilon_at_end=float(outputs("epsilon").Eval(live)[0]),
                       segments_in_contact=int(outputs("segments_in_contact").Eval(live)[0]))
@@ -499,23 +542,42 @@ class EvaluationWorld:
         self.config = config_from_yaml(config_yaml)
         self.diagrams = {}
 
-    def trial_job(self, job):
+    def _diagram(self, source, policy):
         from grasp.diagram import make_grasp_diagram
         from grasp.objects import source_on_this_machine
         from pydrake.systems.analysis import Simulator
 
-        source, policy, trial, draw, seed, condition, judge = job
         config = config_for_policy(self.config, policy)
         # The diagram decides, approaches and reads the object as the policy does.
         key = (source,) + acting_key(config)
         if key not in self.diagrams:
             grasp = make_grasp_diagram(config, source_on_this_machine(source))
             self.diagrams[key] = (grasp, Simulator(grasp.diagram))
-        grasp, simulator = self.diagrams[key]
-        record = run_trial(grasp, simulator, policy, draw, self.config.evaluation, seed,
-                           condition, judge_settings=judge)
-        record["trial"] = trial
-        return record
+        return key, self.diagrams[key]
+
+    def trials_job(self, job):
+        """Trial `trial` (one draw, one seed, one condition) for each of several policies, as
+        [(record, replayed)]. A policy that makes every decision of a trial already run here, on
+        the same diagram and judged alike, is given that trial's record (`replayed`) in place
+        of simulating it again: what a policy trained from strategy rules and the rules alone
+        do on most draws."""
+        source, takers, trial, draw, seed, condition = job
+        run, out = [], []  # run: (diagram key, judge, trace, record) of the trials simulated
+        for policy, judge in takers:
+            key, (grasp, simulator) = self._diagram(source, policy)
+            record = next((as_judged(made, judge) for made_key, made_judge, trace, made in run
+                           if made_key == key and judged_alike(made_judge, judge)
+                           and replays(policy, trace, seed)), None)
+            out.append((record, record is not None))
+            if record is None:
+                trace = []
+                record = run_trial(grasp, simulator, policy, draw, self.config.evaluation, seed,
+                                   condition, judge_settings=judge, trace=trace)
+                record["trial"] = trial
+                out[-1] = (record, False)
+                if record["error"] is None:  # a failed trial's trace may stop short
+                    run.append((key, judge, trace, record))
+        return out
 
 
 def judge_settings(ranges) -> JudgeSettings:
@@ -525,8 +587,6 @@ def judge_settings(ranges) -> JudgeSettings:
 
 def _evaluation_key(config) -> str:
     """What a pool's worlds must share with an evaluation: its config, whatever its object."""
-    import copy
-
     from grasp.config import config_to_yaml
 
     each = copy.deepcopy(config)
@@ -603,25 +663,43 @@ def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
     ranges = config.evaluation
     if pool is not None and getattr(pool, "evaluation_key", None) != _evaluation_key(config):
         raise ValueError("evaluate: the pool was opened for another config")
-    jobs, owners = [], []
+    jobs, owners, shared = [], [], {}
     for b, batch in enumerate(batches):
         check_condition(batch.condition)
         traveling = portable_source(batch.source)
         judge = batch.judge or judge_settings(ranges)
-        jobs += [(traveling, batch.policy, k, draw, trial_seed(batch.seed, k), batch.condition,
-                  judge) for k, draw in enumerate(trial_draws(batch.seed, batch.trials, ranges))]
-        owners += [b] * batch.trials
+        acting = acting_key(config_for_policy(config, batch.policy))
+        for k, draw in enumerate(trial_draws(batch.seed, batch.trials, ranges)):
+            # Replayable policies' trials of one draw on one diagram go to one job, where a
+            # policy that decides as one before it there is not simulated again.
+            group = (traveling, batch.seed, k, batch.condition, acting)
+            if getattr(batch.policy, "replayable", False) and group in shared:
+                j = shared[group]
+                jobs[j][1].append((batch.policy, judge))
+                owners[j].append(b)
+                continue
+            if getattr(batch.policy, "replayable", False):
+                shared[group] = len(jobs)
+            jobs.append((traveling, [(batch.policy, judge)], k, draw, trial_seed(batch.seed, k),
+                         batch.condition))
+            owners.append([b])
     records = [[] for _ in batches]
+    replayed = [0] * len(batches)
+    ready = 0  # results go out in the batches' order, each once its trials are in
     with _pool_or_new(pool, config, workers, len(jobs)) as running:
-        for b, record in zip(owners, running.map("trial_job", jobs)):
-            batch = batches[b]
-            records[b].append(record)
-            if on_trial is not None:
-                on_trial(batch, record, len(records[b]))
-            if len(records[b]) == batch.trials:
-                yield summarize(records[b], batch.source.name, batch.policy.name,
-                                batch.condition, batch.seed, ranges,
-                                config_for_policy(config, batch.policy))
+        for owned, out in zip(owners, running.map("trials_job", jobs)):
+            for b, (record, reused) in zip(owned, out):
+                records[b].append(record)
+                replayed[b] += reused
+                if on_trial is not None:
+                    on_trial(batches[b], record, len(records[b]))
+            while ready < len(batches) and len(records[ready]) == batches[ready].trials:
+                batch = batches[ready]
+                yield summarize(sorted(records[ready], key=lambda r: r["trial"]),
+                                batch.source.name, batch.policy.name, batch.condition,
+                                batch.seed, ranges, config_for_policy(config, batch.policy),
+                                replayed[ready])
+                ready += 1
 
 
 def evaluate(config, source, policy, trials, seed, condition="static", workers=None,
@@ -730,9 +808,11 @@ def summary_table(results) -> str:
     return "\n".join(lines)
 
 
-def summarize(records, object_name, policy_name, condition, seed, ranges, acting):
+def summarize(records, object_name, policy_name, condition, seed, ranges, acting,
+              replayed_trials=0):
     """The evaluation's figures and its trials; `acting`: the config the policy acted with
-    (its decision period and approach speed are recorded)."""
+    (its decision period and approach speed are recorded); `replayed_trials`: how many of
+    them were another policy's trial, decided alike (`EvaluationWorld.trials_job`)."""
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
@@ -762,4 +842,4 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "decision_period_s": acting.decision_period_s,
             "approach_speed_m_per_s": acting.controller.approach_speed_m_per_s,
             "grasp_centre_m": list(acting.controller.grasp_centre_m),
-            "ranges": ranges_out, "per_trial": records}
+            "ranges": ranges_out, "replayed_trials": replayed_trials, "per_trial": records}

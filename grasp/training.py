@@ -30,8 +30,9 @@ from grasp.config import (GraspConfig, config_from_yaml, config_to_yaml, load_co
                           validate)
 from grasp.diagram import make_grasp_diagram
 from grasp.episode import SIMULATION_ERRORS, DecisionLoop, error_line
-from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, run_trial,
-                              summarize, training_draw, trial_draws, trial_seed, trial_start)
+from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, replays,
+                              run_trial, summarize, training_draw, trial_draws, trial_seed,
+                              trial_start)
 from grasp.learner import LearnerSystem, LearningSettings
 from grasp.objects import ObjectSource, portable_source, resolve_object, source_on_this_machine
 from grasp.qfunction import QFunction
@@ -262,10 +263,13 @@ class TrainingWorld:
         return self.value_iteration(q, start, depth)
 
     def validation_job(self, job):
+        """A validation trial: (its record, its decisions as `run_trial` traces them)."""
         q, trial, draw, seed = job
+        trace = []
         record = run_trial(self.fixed, self.fixed_simulator, GreedyPolicy(q), draw,
-                           self.config.evaluation, seed, judge_settings=VALIDATION_JUDGE)
-        return dict(record, trial=trial)
+                           self.config.evaluation, seed, judge_settings=VALIDATION_JUDGE,
+                           trace=trace)
+        return dict(record, trial=trial), trace
 
 
 def apply_episode(q: QFunction, result: EpisodeResult, settings: LearningSettings,
@@ -438,8 +442,10 @@ def _train_rounds(config, q, pool, out, files, settings, done, progress,
         _checkpoint(q, policy_path, done)
         progress(f"value iteration: depth {L.value_iteration_depth} from "
                  f"{len(L.initiation_set)} starts, {len(q)} states stored, {elapsed():.1f} s")
+    validated = {}  # the validation trials run so far (`_validate`)
     if done.episodes == 0 and L.validation_trials > 0 and not _validated(out / files.validation):
-        started += _validate(config, q, pool, out / files.validation, done, progress)
+        started += _validate(config, q, pool, out / files.validation, done, progress,
+                             validated)
     total = L.episodes if stop_after_episodes is None else min(L.episodes,
                                                                stop_after_episodes)
     first_episode, wall_at_first = done.episodes, done.wall_s
@@ -467,7 +473,7 @@ def _train_rounds(config, q, pool, out, files, settings, done, progress,
             _checkpoint(q, policy_path, done)
             if L.validation_trials > 0:
                 started += _validate(config, q, pool, out / files.validation, done,
-                                     progress)
+                                     progress, validated)
         left = (total - done.episodes) * (done.wall_s - wall_at_first) \
             / max(1, done.episodes - first_episode)
         progress(f"episodes {done.episodes}/{L.episodes}  states {len(q)}  grasps "
@@ -481,15 +487,24 @@ def validation_draws(config):
     return trial_draws(L.validation_seed, L.validation_trials, config.evaluation)
 
 
-def _validate(config, q, pool, path, done, progress) -> float:
+def _validate(config, q, pool, path, done, progress, before=None) -> float:
     """Evaluates the frozen greedy policy on the validation set; appends a line to `path`.
-    Returns the wall time it took (not counted as training's)."""
+    Returns the wall time it took (not counted as training's). `before` ({trial: (record,
+    trace)}, kept across checkpoints) holds the trials of the checks before: a trial whose
+    every decision the policy still makes alike is that trial again, and is not simulated."""
     began = time.perf_counter()
     L = config.learner
+    before = {} if before is None else before
     draws = validation_draws(config)
-    jobs = [(q, k, draw, trial_seed(L.validation_seed, k)) for k, draw in enumerate(draws)]
-    result = summarize(list(pool.map("validation_job", jobs)), config.scene.object, "validation",
-                       "static", L.validation_seed, config.evaluation, config)
+    seeds = [trial_seed(L.validation_seed, k) for k in range(len(draws))]
+    policy = GreedyPolicy(q)
+    again = [k for k in range(len(draws))
+             if not (k in before and replays(policy, before[k][1], seeds[k]))]
+    jobs = [(q, k, draws[k], seeds[k]) for k in again]
+    before.update(zip(again, pool.map("validation_job", jobs)))
+    result = summarize([before[k][0] for k in range(len(draws))], config.scene.object,
+                       "validation", "static", L.validation_seed, config.evaluation, config,
+                       replayed_trials=len(draws) - len(again))
     line = {"episodes": done.episodes, "training_wall_s": round(done.wall_s, 2),
             "trials": result["trials"], "seed": L.validation_seed,
             "lift_success_rate": result["lift_success_rate"],
@@ -499,9 +514,11 @@ def _validate(config, q, pool, path, done, progress) -> float:
         f.write(json.dumps(line) + "\n")
         f.flush()
         os.fsync(f.fileno())
+    same = result["replayed_trials"]
     progress(f"validation after {done.episodes} episodes: lift "
              f"{line['lift_success_rate']:.0%}, shake {line['shake_success_rate']:.0%} "
-             f"({result['trials']} trials, seed {L.validation_seed})")
+             f"({result['trials']} trials, seed {L.validation_seed}"
+             f"{f'; {same} decided as at a check before, not simulated again' if same else ''})")
     return time.perf_counter() - began
 
 

@@ -502,3 +502,63 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     assert centres == [[0.06, 0.0], [0.07, 0.01], [0.045, 0.0]]
     # The evaluation's own config is left alone.
     assert config.scene.elongated_ratio == 2.0 and config.controller.grasp_centre_m == [0.06, 0.0]
+
+
+class _OpensFromDecision:
+    """A replayable policy: the rules' choices, then `open` from decision `k` on."""
+
+    replayable = True
+
+    def __init__(self, rules, k, name):
+        self.rules, self.k, self.name, self.trained = rules, k, name, rules.trained
+
+    def reset(self, seed):
+        self.rules.reset(seed)
+        self.decisions = 0
+
+    def act(self, time_s, state, grasped=False):
+        from grasp.actions import action_index
+
+        self.decisions += 1
+        choice = self.rules.act(time_s, state, grasped)
+        return action_index("open") if self.decisions > self.k else choice
+
+
+def test_a_policy_that_decides_as_one_before_it_gets_that_trial_and_no_other():
+    """The demo's rules decide as the policy trained from them on most draws: their trial is
+    that policy's, not simulated again. Each record equals the one the policy's own evaluation
+    gives, the standard test as its own judge asks."""
+    from grasp.evaluation import Batch, evaluate, evaluate_batches, replays, rules_policy
+    from grasp.objects import resolve_object
+
+    config = load_config()
+    config.evaluation.episode_time_s = 2.5
+    config.evaluation.standard_shake_time_s = 0.3
+    box = resolve_object("box")
+    plain = JudgeSettings(standard_push_time_s=0.0)
+    first = rules_policy(config)
+    same = rules_policy(config)
+    same.name = "same"
+    late = _OpensFromDecision(rules_policy(config), 12, "late")
+    batches = [Batch(box, first, 2, 5), Batch(box, same, 2, 5, judge=plain),
+               Batch(box, late, 2, 5, judge=plain)]
+    shared = list(evaluate_batches(config, batches, workers=1))
+    assert [r["replayed_trials"] for r in shared] == [0, 2, 0]
+    alone = [evaluate(config, b.source, b.policy, b.trials, b.seed, workers=1,
+                      out=lambda line: None, judge=b.judge) for b in batches[1:]]
+    assert [r["per_trial"] for r in shared[1:]] == [r["per_trial"] for r in alone]
+    assert all(r["replayed_trials"] == 0 for r in alone)
+    # The replayed records are the first policy's trials, but for the standard test, which
+    # the first ran (a lifted box: six directions) and the second's judge does not ask for.
+    for mine, theirs in zip(shared[1]["per_trial"], shared[0]["per_trial"]):
+        assert theirs["lift_success"] and len(theirs["standard_shake"]) == 6
+        assert mine == dict(theirs, standard_shake_success=None, standard_shake=None)
+    # The policy that opens its hand from decision 12 decides otherwise from there: its own
+    # trial, which ends with nothing held.
+    assert not any(r["lift_success"] for r in shared[2]["per_trial"])
+    # What `replays` reads: a trace the policy makes alike, or not.
+    from grasp.state import STATE_SIZE
+
+    first.reset(1)
+    trace = [(0.0, np.zeros(STATE_SIZE), False, first.act(0.0, np.zeros(STATE_SIZE)))]
+    assert replays(same, trace, 1) and not replays(_OpensFromDecision(same, 0, "x"), trace, 1)

@@ -322,3 +322,32 @@ def test_an_episode_names_how_it_ended():
     world = TrainingWorld(config)
     result = world.run_episode(make_qfunction(config), 0, 1, 0)
     assert result.end == "time limit" and result.error is None and len(result.decisions) == 3
+
+
+def test_a_validation_trial_decided_alike_at_a_later_check_is_not_simulated_again(tmp_path):
+    """Each check's validation figures are the frozen policy's on the validation draws; a
+    trial whose every decision the policy at a later check still makes is that trial again
+    (the simulation is a function of the actions) and is read, not run."""
+    from grasp.training import _Progress, _validate, training_pool
+
+    config = load_config()
+    config.evaluation.episode_time_s = 2.0
+    config.learner.validation_trials = 2
+    q = make_qfunction(config)  # the rules alone
+    lines = []
+    path = tmp_path / "validation.jsonl"
+    with training_pool(config, 1) as pool:
+        before = {}
+        for check in range(2):
+            _validate(config, q, pool, path, _Progress(episodes=check), lines.append, before)
+        # Open everywhere, by far: every trial decides otherwise from its first decision.
+        q.inject(parse_rule("p_PO_z > -100", "open", 1000.0))
+        _validate(config, q, pool, path, _Progress(episodes=2), lines.append, before)
+        fresh = tmp_path / "fresh.jsonl"
+        _validate(config, q, pool, fresh, _Progress(episodes=2), lines.append)
+    checks = [json.loads(line) for line in path.read_text().splitlines()]
+    rates = [c["lift_success_rate"] for c in checks]
+    assert rates[0] == rates[1] > 0 and rates[2] == 0.0  # the rules lift the box, open not
+    assert "2 decided as at a check before" in lines[1] and "decided" not in lines[0]
+    assert "decided" not in lines[2]  # run again: the first decision differs
+    assert json.loads(fresh.read_text()) == checks[2]
