@@ -412,6 +412,15 @@ def notes(evaluations, comparisons):
                            else "within the intervals, which overlap")
                     out.append(f"Below the scripted baseline: {key} on the {obj} ({condition})"
                                f", {ours:.0%} against {theirs:.0%} ({how}).")
+    alike = [(e, e.get("replayed_from", {}).get("learned", 0)) for e in evaluations
+             if e["policy"] == "rules"]
+    if alike:
+        out.append(f"The rules alone decided as the learned policy at every decision on "
+                   f"{sum(n for _, n in alike)} of {sum(e['trials'] for e, _ in alike)} draws ("
+                   + ", ".join(f"{e['object']} {e['condition']} {n} of {e['trials']}"
+                               for e, n in alike)
+                   + "): there training changed nothing the policy does, and those trials "
+                   "were run once for both.")
     for c in comparisons:
         if c["key"] != "shake":
             continue

@@ -16,6 +16,7 @@ thresholds; its first version allowed 10 cm and any turn). DexGraspBench's hand 
 space; this one is held by its servos, so the motion is measured in the palm's frame.
 """
 
+import collections
 import copy
 import dataclasses
 import functools
@@ -557,26 +558,26 @@ class EvaluationWorld:
 
     def trials_job(self, job):
         """Trial `trial` (one draw, one seed, one condition) for each of several policies, as
-        [(record, replayed)]. A policy that makes every decision of a trial already run here, on
-        the same diagram and judged alike, is given that trial's record (`replayed`) in place
-        of simulating it again: what a policy trained from strategy rules and the rules alone
-        do on most draws."""
+        [(record, the name of the policy whose trial it is, or None)]. A policy that makes
+        every decision of a trial already run here, on the same diagram and judged alike, is
+        given that trial's record in place of simulating it again: what a policy trained from
+        strategy rules and the rules alone do on most draws."""
         source, takers, trial, draw, seed, condition = job
-        run, out = [], []  # run: (diagram key, judge, trace, record) of the trials simulated
+        run, out = [], []  # run: (policy name, diagram key, judge, trace, record) simulated
         for policy, judge in takers:
             key, (grasp, simulator) = self._diagram(source, policy)
-            record = next((as_judged(made, judge) for made_key, made_judge, trace, made in run
-                           if made_key == key and judged_alike(made_judge, judge)
-                           and replays(policy, trace, seed)), None)
-            out.append((record, record is not None))
+            made_by, record = next(((name, as_judged(made, judge))
+                                    for name, made_key, made_judge, trace, made in run
+                                    if made_key == key and judged_alike(made_judge, judge)
+                                    and replays(policy, trace, seed)), (None, None))
             if record is None:
                 trace = []
                 record = run_trial(grasp, simulator, policy, draw, self.config.evaluation, seed,
                                    condition, judge_settings=judge, trace=trace)
                 record["trial"] = trial
-                out[-1] = (record, False)
                 if record["error"] is None:  # a failed trial's trace may stop short
-                    run.append((key, judge, trace, record))
+                    run.append((policy.name, key, judge, trace, record))
+            out.append((record, made_by))
         return out
 
 
@@ -684,13 +685,14 @@ def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
                          batch.condition))
             owners.append([b])
     records = [[] for _ in batches]
-    replayed = [0] * len(batches)
+    replayed = [collections.Counter() for _ in batches]
     ready = 0  # results go out in the batches' order, each once its trials are in
     with _pool_or_new(pool, config, workers, len(jobs)) as running:
         for owned, out in zip(owners, running.map("trials_job", jobs)):
-            for b, (record, reused) in zip(owned, out):
+            for b, (record, made_by) in zip(owned, out):
                 records[b].append(record)
-                replayed[b] += reused
+                if made_by is not None:
+                    replayed[b][made_by] += 1
                 if on_trial is not None:
                     on_trial(batches[b], record, len(records[b]))
             while ready < len(batches) and len(records[ready]) == batches[ready].trials:
@@ -698,7 +700,7 @@ def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
                 yield summarize(sorted(records[ready], key=lambda r: r["trial"]),
                                 batch.source.name, batch.policy.name, batch.condition,
                                 batch.seed, ranges, config_for_policy(config, batch.policy),
-                                replayed[ready])
+                                dict(replayed[ready]))
                 ready += 1
 
 
@@ -809,10 +811,10 @@ def summary_table(results) -> str:
 
 
 def summarize(records, object_name, policy_name, condition, seed, ranges, acting,
-              replayed_trials=0):
+              replayed_from=None):
     """The evaluation's figures and its trials; `acting`: the config the policy acted with
-    (its decision period and approach speed are recorded); `replayed_trials`: how many of
-    them were another policy's trial, decided alike (`EvaluationWorld.trials_job`)."""
+    (its decision period and approach speed are recorded); `replayed_from`: {policy name:
+    how many of the trials were that policy's, decided alike} (`EvaluationWorld.trials_job`)."""
     trials = len(records)
     lifts = sum(r["lift_success"] for r in records)
     shakes = sum(r["shake_success"] for r in records)
@@ -842,4 +844,5 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "decision_period_s": acting.decision_period_s,
             "approach_speed_m_per_s": acting.controller.approach_speed_m_per_s,
             "grasp_centre_m": list(acting.controller.grasp_centre_m),
-            "ranges": ranges_out, "replayed_trials": replayed_trials, "per_trial": records}
+            "ranges": ranges_out, "replayed_from": dict(replayed_from or {}),
+            "per_trial": records}

@@ -500,11 +500,16 @@ def _validate(config, q, pool, path, done, progress, before=None) -> float:
     policy = GreedyPolicy(q)
     again = [k for k in range(len(draws))
              if not (k in before and replays(policy, before[k][1], seeds[k]))]
-    jobs = [(q, k, draws[k], seeds[k]) for k in again]
-    before.update(zip(again, pool.map("validation_job", jobs)))
-    result = summarize([before[k][0] for k in range(len(draws))], config.scene.object,
-                       "validation", "static", L.validation_seed, config.evaluation, config,
-                       replayed_trials=len(draws) - len(again))
+    records = {k: before[k][0] for k in range(len(draws)) if k not in again}
+    for k, (record, trace) in zip(again, pool.map("validation_job",
+                                                  [(q, k, draws[k], seeds[k]) for k in again])):
+        records[k] = record
+        if record["error"] is None:  # a failed trial's trace may stop short
+            before[k] = (record, trace)
+        else:
+            before.pop(k, None)
+    result = summarize([records[k] for k in range(len(draws))], config.scene.object,
+                       "validation", "static", L.validation_seed, config.evaluation, config)
     line = {"episodes": done.episodes, "training_wall_s": round(done.wall_s, 2),
             "trials": result["trials"], "seed": L.validation_seed,
             "lift_success_rate": result["lift_success_rate"],
@@ -514,7 +519,7 @@ def _validate(config, q, pool, path, done, progress, before=None) -> float:
         f.write(json.dumps(line) + "\n")
         f.flush()
         os.fsync(f.fileno())
-    same = result["replayed_trials"]
+    same = len(draws) - len(again)
     progress(f"validation after {done.episodes} episodes: lift "
              f"{line['lift_success_rate']:.0%}, shake {line['shake_success_rate']:.0%} "
              f"({result['trials']} trials, seed {L.validation_seed}"

@@ -372,6 +372,20 @@ def test_the_notes_name_each_target_missed_and_only_those():
                       "is 85%, the target 90%."]
 
 
+def test_the_notes_count_the_draws_where_the_rules_decided_as_the_learned_policy():
+    from grasp.demo import notes
+
+    def evaluation(policy, obj, trials, replayed_from):
+        return {"policy": policy, "object": obj, "condition": "static", "trials": trials,
+                "lift_success_rate": 1.0, "shake_success_rate": 1.0, "lift_ci95": [0.9, 1.0],
+                "shake_ci95": [0.9, 1.0], "replayed_from": replayed_from}
+    said = notes([evaluation("learned", "box", 20, {}),
+                  evaluation("rules", "box", 20, {"learned": 12}),
+                  evaluation("rules", "mug", 5, {})], [])
+    (line,) = [n for n in said if n.startswith("The rules alone decided")]
+    assert "on 12 of 25 draws (box static 12 of 20, mug static 0 of 5)" in line
+
+
 def test_the_learner_alone_decides_at_its_own_period_for_its_own_episodes():
     from grasp.config import load_config
     from grasp.demo import alone_config

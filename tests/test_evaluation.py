@@ -543,11 +543,11 @@ def test_a_policy_that_decides_as_one_before_it_gets_that_trial_and_no_other():
     batches = [Batch(box, first, 2, 5), Batch(box, same, 2, 5, judge=plain),
                Batch(box, late, 2, 5, judge=plain)]
     shared = list(evaluate_batches(config, batches, workers=1))
-    assert [r["replayed_trials"] for r in shared] == [0, 2, 0]
+    assert [r["replayed_from"] for r in shared] == [{}, {"rules": 2}, {}]
     alone = [evaluate(config, b.source, b.policy, b.trials, b.seed, workers=1,
                       out=lambda line: None, judge=b.judge) for b in batches[1:]]
     assert [r["per_trial"] for r in shared[1:]] == [r["per_trial"] for r in alone]
-    assert all(r["replayed_trials"] == 0 for r in alone)
+    assert all(r["replayed_from"] == {} for r in alone)
     # The replayed records are the first policy's trials, but for the standard test, which
     # the first ran (a lifted box: six directions) and the second's judge does not ask for.
     for mine, theirs in zip(shared[1]["per_trial"], shared[0]["per_trial"]):
