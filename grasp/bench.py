@@ -165,6 +165,36 @@ def bench_contact_models(config, name, runs, steps, out=print):
     return report
 
 
+def bench_replayed_trials(config, name, trials=3, out=print):
+    """What a replayed trial saves: the rules alone evaluated twice on the same draws in one
+    stream (serially, in this process), the second time as a replayable policy (each of its
+    trials the first's, decided alike: `EvaluationWorld.trials_job`) and as one that is not
+    (simulated again). The pairs' wall times, their ratio and whether the records agree."""
+    from grasp.evaluation import Batch, JudgeSettings, evaluate_batches, rules_policy
+
+    source, judge = resolve_object(name), JudgeSettings(standard_push_time_s=0.0)
+    walls, records = {}, {}
+    for replayable in (False, True):
+        first, again = rules_policy(config), rules_policy(config)
+        again.name, again.replayable = "again", replayable
+        start = time.perf_counter()
+        results = list(evaluate_batches(config, [Batch(source, first, trials, 0, judge=judge),
+                                                 Batch(source, again, trials, 0, judge=judge)],
+                                        workers=1))
+        walls[replayable] = time.perf_counter() - start
+        records[replayable] = results[1]["per_trial"]
+        replayed = sum(results[1]["replayed_from"].values())
+    report = {"replayed_trials_wall_s": walls[True], "simulated_trials_wall_s": walls[False],
+              "replayed_trials_saving_ratio": walls[False] / walls[True],
+              "replayed_trials": replayed, "replayed_trials_of": trials,
+              "replayed_records_identical": records[True] == records[False]}
+    out(f"trials decided alike ({name}, {trials} draws, the rules twice): "
+        f"{walls[True]:.1f} s replaying the second run against {walls[False]:.1f} s simulating "
+        f"it, x{report['replayed_trials_saving_ratio']:.2f}; {replayed} of {trials} replayed, "
+        f"records identical: {report['replayed_records_identical']}")
+    return report
+
+
 def bench_quality(n_contacts, trials=40, seed=0, contacts=random_contacts):
     """Median ms of one epsilon evaluation, ours and the plain full hull, on the same grasps
     (drawn by `contacts`: random_contacts, or spread_contacts for well-spread ones)."""
@@ -525,6 +555,7 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             f"overhead x{result['overhead_ratio']:.3f}; {result['paper_ratio']:.1f}x the "
             "paper's 250 frames/s")
     report["contact_models"] = bench_contact_models(config, objects[0], runs, steps, out)
+    report.update(bench_replayed_trials(config, objects[0], out=out))
     for n, contacts, suffix in ((10, random_contacts, ""), (20, random_contacts, ""),
                                 (10, spread_contacts, "_spread")):
         q = bench_quality(n, contacts=contacts)

@@ -255,6 +255,9 @@ def test_bench_json_says_where_it_wrote_and_does_not_print_the_json(tmp_path, mo
     # The learner's and memory's parts take minutes; this checks what the command prints.
     monkeypatch.setattr(bench, "bench_learner", lambda out: {})
     monkeypatch.setattr(bench, "bench_memory", lambda out=print: {})
+    replayed = bench.bench_replayed_trials
+    monkeypatch.setattr(bench, "bench_replayed_trials",
+                        lambda config, name, out=print: replayed(config, name, 1, out))
     path = tmp_path / "bench.json"
     assert main(["bench", "--objects", "box", "--runs", "1", "--json", str(path)]) == 0
     out = capsys.readouterr().out
@@ -272,3 +275,6 @@ def test_bench_json_says_where_it_wrote_and_does_not_print_the_json(tmp_path, mo
     assert models["point"]["slowdown"] == 1.0
     assert models["pads"]["median"] > 0 and models["hydroelastic"]["median"] > 0
     assert "contact models on the box: point" in out
+    # The rules run twice on a draw: the second replays the first, record for record.
+    assert report["replayed_trials"] == report["replayed_trials_of"] == 1
+    assert report["replayed_records_identical"] is True
