@@ -260,7 +260,10 @@ def bench_learner(out=print, episodes=32):
     shipped = load_config().learner  # the read a trained policy makes: its k nearest states
     for label, size in (("1k", 1_000), ("10k", 10_000), ("100k", 100_000)):
         # Real training states, then jittered copies of them.
-        jittered = jittered_copies(real, q.unit_steps, size - len(real), rng)
+        jittered, picks = jittered_copies(real, q.unit_steps, size - len(real), rng)
+        # Each copy tried and valued as the training state it copies: the kernel's read then
+        # weighs the tries and values it reads in a trained policy.
+        sources = np.concatenate([np.arange(len(real)), picks])[:size]
         tables = {"": QFunction(q.state_names, q.action_names, scales, 1e-9)}
         if label == "10k":
             tables["_shipped"] = QFunction(q.state_names, q.action_names, scales, 1e-9,
@@ -268,8 +271,8 @@ def bench_learner(out=print, episodes=32):
                                            kernel_width=shipped.kernel_width,
                                            kernel_read=shipped.kernel_read)
         for suffix, table in tables.items():
-            for state in np.vstack([real, jittered])[:size]:
-                table.add(state)
+            for state, k in zip(np.vstack([real, jittered])[:size], sources):
+                table.add(state, q.learned_values(k), q.visits[k])
             times = []
             for query in queries:
                 t0 = time.perf_counter()
@@ -406,9 +409,9 @@ def bench_cluster_model(q, episode_s, out=print, sizes=(2_000, 10_000)):
 def jittered_copies(states, steps, count, rng):
     """`count` copies of stored states, each moved by a tenth of a scale unit at random: more
     states with the shape of trajectories rather than of random noise (`steps`: a QFunction's
-    unit_steps)."""
+    unit_steps); and the index of the state each copies."""
     picks = rng.integers(len(states), size=max(0, count))
-    return states[picks] + 0.1 * steps * rng.normal(size=(len(picks), states.shape[1]))
+    return states[picks] + 0.1 * steps * rng.normal(size=(len(picks), states.shape[1])), picks
 
 
 def _table_like(q, size, seed=0):
@@ -416,7 +419,7 @@ def _table_like(q, size, seed=0):
     benchmark's tables are)."""
     table = copy.deepcopy(q)
     for state in jittered_copies(q.states, q.unit_steps, size - len(q),
-                                 np.random.default_rng(seed)):
+                                 np.random.default_rng(seed))[0]:
         table.add(state)
     return table
 

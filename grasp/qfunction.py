@@ -236,8 +236,9 @@ class QFunction:
         several neighbours, around it, weighted by distance): training's exploration reads it."""
         return self.learned_and_tries(index, state)[1]
 
-    def add(self, state, values=None):
-        """Stores a state (with the initial values, or the given ones); returns its index."""
+    def add(self, state, values=None, visits=None):
+        """Stores a state (with the initial values, or the given ones, and no tries, or the
+        given counts); returns its index."""
         x = self.scale(state)
         if self._size == len(self._states):
             self._grow()
@@ -246,7 +247,7 @@ class QFunction:
         self._squared_norms[i] = x @ x
         self._states[i] = state
         self._values[i] = self.initial_value if values is None else values
-        self._visits[i] = 0
+        self._visits[i] = 0 if visits is None else visits
         self._bonus[i] = 0.0
         self._size += 1
         for rule in self.rules:
