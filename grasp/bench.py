@@ -183,7 +183,7 @@ def bench_replayed_trials(config, name, trials=3, out=print):
                                         workers=1))
         walls[replayable] = time.perf_counter() - start
         records[replayable] = results[1]["per_trial"]
-        replayed = sum(results[1]["replayed_from"].values())
+    replayed = sum(results[1]["replayed_from"].values())  # the replayable run's, the last
     report = {"replayed_trials_wall_s": walls[True], "simulated_trials_wall_s": walls[False],
               "replayed_trials_saving_ratio": walls[False] / walls[True],
               "replayed_trials": replayed, "replayed_trials_of": trials,

@@ -670,16 +670,17 @@ def evaluate_batches(config, batches, workers=None, pool=None, on_trial=None):
         traveling = portable_source(batch.source)
         judge = batch.judge or judge_settings(ranges)
         acting = acting_key(config_for_policy(config, batch.policy))
+        replayable = getattr(batch.policy, "replayable", False)
         for k, draw in enumerate(trial_draws(batch.seed, batch.trials, ranges)):
             # Replayable policies' trials of one draw on one diagram go to one job, where a
             # policy that decides as one before it there is not simulated again.
             group = (traveling, batch.seed, k, batch.condition, acting)
-            if getattr(batch.policy, "replayable", False) and group in shared:
+            if replayable and group in shared:
                 j = shared[group]
                 jobs[j][1].append((batch.policy, judge))
                 owners[j].append(b)
                 continue
-            if getattr(batch.policy, "replayable", False):
+            if replayable:
                 shared[group] = len(jobs)
             jobs.append((traveling, [(batch.policy, judge)], k, draw, trial_seed(batch.seed, k),
                          batch.condition))
