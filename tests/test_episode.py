@@ -72,25 +72,18 @@ def test_an_evaluation_trial_and_the_environment_step_alike(config):
     draw = TrialDraw(palm_offset_m=(0.01, -0.01, 0.03), yaw_rad=0.4, mass_scale=1.2,
                      friction=0.7, direction_rad=1.0, speed_m_per_s=0.2)
 
-    class Recording(ScriptedPolicy):
-        def __init__(self):
-            self.states = []
-
-        def act(self, time_s, state, grasped=False):
-            self.states.append(state.copy())
-            return super().act(time_s, state, grasped)
-
-    policy = Recording()
-    record = run_trial(env.grasp, Simulator(env.grasp.diagram), policy, draw,
-                       config.evaluation, seed=3, condition="moving")
+    trace = []
+    record = run_trial(env.grasp, Simulator(env.grasp.diagram), ScriptedPolicy(), draw,
+                       config.evaluation, seed=3, condition="moving", trace=trace)
     assert record["error"] is None
+    states = [state for _, state, _, _ in trace]
     observation, _ = env.reset(options={"draw": draw, "condition": "moving"})
     observations = [observation]
-    for k in range(len(policy.states) - 1):
+    for k in range(len(states) - 1):
         action = ScriptedPolicy().act(k * env.dt, observations[-1])
         observation, *_ = env.step(action)
         observations.append(observation)
-    np.testing.assert_array_equal(np.array(observations), np.array(policy.states))
+    np.testing.assert_array_equal(np.array(observations), np.array(states))
 
 
 def test_a_sequence_reads_the_reward_at_each_decision_and_probes_on_its_own_grid(box_diagram):

@@ -255,14 +255,14 @@ def test_the_rules_close_once_the_palm_rests_on_the_top_whatever_the_height(name
         assert ACTION_NAMES[rules.greedy(state)] == chosen, (name, gap)
 
 
-def rules_trial(config, grasp, policy=None):
-    """One trial of the rules alone (or `policy`) on the first development draw (seed 1001),
-    the judge's lift and shake without the standard test: its record."""
+def rules_trial(config, grasp, trace=None):
+    """One trial of the rules alone on the first development draw (seed 1001), the judge's
+    lift and shake without the standard test: its record (its decisions into `trace`)."""
     from grasp.evaluation import JudgeSettings, make_policy, run_trial
 
-    return run_trial(grasp, Simulator(grasp.diagram), policy or make_policy("rules", config),
+    return run_trial(grasp, Simulator(grasp.diagram), make_policy("rules", config),
                      trial_draws(1001, 1, config.evaluation)[0], config.evaluation, seed=1001,
-                     judge_settings=JudgeSettings(standard_push_time_s=0.0))
+                     judge_settings=JudgeSettings(standard_push_time_s=0.0), trace=trace)
 
 
 def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted():
@@ -354,24 +354,14 @@ ZUCCHINI_SDF = """<?xml version="1.0"?>
 </link></model></sdf>"""
 
 
-class NotingTheFirstClose:
-    """The rules, noting e_PO_y (how far the object reaches across the fingers) when they
-    first close or pinch."""
+def reach_across_at_first_close(trace):
+    """e_PO_y (how far the object reaches across the fingers) at a trial's first close or
+    pinch (its decisions as `run_trial` traces them); None if it never closed."""
+    from grasp.actions import ACTION_NAMES
+    from grasp.state import STATE_NAMES
 
-    def __init__(self, rules):
-        self.rules, self.across = rules, None
-
-    def reset(self, seed):
-        self.rules.reset(seed)
-
-    def act(self, time_s, state, grasped=False):
-        from grasp.actions import ACTION_NAMES
-        from grasp.state import STATE_NAMES
-
-        action = self.rules.act(time_s, state, grasped)
-        if self.across is None and ACTION_NAMES[action] in ("close", "pinch"):
-            self.across = state[STATE_NAMES.index("e_PO_y")]
-        return action
+    return next((state[STATE_NAMES.index("e_PO_y")] for _, state, _, action in trace
+                 if ACTION_NAMES[action] in ("close", "pinch")), None)
 
 
 @pytest.mark.parametrize("elongated_ratio", [0.0, 2.0])
@@ -385,15 +375,14 @@ def test_a_long_object_drawn_along_its_x_is_laid_across_the_fingers_and_lifted(
     config = load_config()
     config.scene.elongated_ratio = elongated_ratio
     grasp = make_grasp_diagram(config, resolve_object(write("zucchini", ZUCCHINI_SDF)))
-    from grasp.evaluation import make_policy
-
-    rules = NotingTheFirstClose(make_policy("rules", config))
-    record = rules_trial(config, grasp, rules)
-    assert rules.across is not None, "the rules never closed"
+    trace = []
+    record = rules_trial(config, grasp, trace)
+    across = reach_across_at_first_close(trace)
+    assert across is not None, "the rules never closed"
     if elongated_ratio == 0.0:
-        assert rules.across < 0.045, rules.across
+        assert across < 0.045, across
     else:
-        assert rules.across > 0.07, rules.across
+        assert across > 0.07, across
         assert record["error"] is None and record["lift_success"], record
 
 
