@@ -12,6 +12,7 @@ evaluation of the same wrenches, in the same run.
 
 import copy
 import json
+import os
 import platform
 import statistics
 import time
@@ -192,6 +193,74 @@ def bench_replayed_trials(config, name, trials=3, out=print):
         f"{walls[True]:.1f} s replaying the second run against {walls[False]:.1f} s simulating "
         f"it, x{report['replayed_trials_saving_ratio']:.2f}; {replayed} of {trials} replayed, "
         f"records identical: {report['replayed_records_identical']}")
+    return report
+
+
+_LAUNCH_CHILD = """
+import json, sys
+from grasp.bench import record_commands, time_full_diagram, time_replay
+from grasp.config import load_config
+from grasp.objects import resolve_object
+from grasp.simulate import SCRIPTED_GRASP, parse_action_sequence
+config, steps = load_config(sys.argv[1] or None), parse_action_sequence(SCRIPTED_GRASP)
+config.scene.object = sys.argv[2]
+source = resolve_object(sys.argv[2])
+times, values = record_commands(config, source, steps)  # also the process's warm-up
+full, sim_time, full_object = time_full_diagram(config, source, steps)
+replay, replay_object = time_replay(config, source, times, values, sim_time)
+print(json.dumps({"full_s": full, "replay_s": replay, "sim_time_s": sim_time,
+                  "object": [float(x) for x in full_object],
+                  "replay_object": [float(x) for x in replay_object]}))
+"""
+
+
+def bench_launch_environment(config_path, name, runs=3, out=print):
+    """What the command's process environment (grasp.launch) buys: the scripted grasp on
+    `name`, full diagram and plant alone, each in a fresh process started with it and with
+    neither of its settings (glibc's and OpenBLAS's defaults), alternately; the medians'
+    ratios, and whether the object ends alike."""
+    import subprocess
+    import sys
+
+    from grasp.launch import launch_environment, libc_name
+
+    tuned = launch_environment(libc_name())
+    plain = {k: v for k, v in os.environ.items() if k not in tuned}
+    if "GLIBC_TUNABLES" in tuned:
+        plain["GLIBC_TUNABLES"] = ""  # set, so that nothing below starts itself again
+    environments = {"tuned": {**os.environ, **tuned}, "plain": plain}
+    figures = {"tuned": [], "plain": []}
+    for _ in range(runs):
+        for which, environment in environments.items():
+            done = subprocess.run([sys.executable, "-c", _LAUNCH_CHILD, config_path or "",
+                                   name], capture_output=True, text=True, check=True,
+                                  env=environment)
+            figures[which].append(json.loads(done.stdout.strip().splitlines()[-1]))
+    steps = figures["tuned"][0]["sim_time_s"] / load_config(config_path).plant.time_step
+
+    def rate(which, key):
+        return statistics.median(steps / r[key] for r in figures[which])
+
+    first = figures["plain"][0]
+    report = {"launch_environment": tuned, "launch_runs": runs,
+              "launch_steps_per_s": rate("tuned", "full_s"),
+              "plain_launch_steps_per_s": rate("plain", "full_s"),
+              "launch_plant_only_steps_per_s": rate("tuned", "replay_s"),
+              "plain_launch_plant_only_steps_per_s": rate("plain", "replay_s"),
+              "launch_same_result": all(
+                  r["object"] == first["object"] and r["replay_object"] == first["replay_object"]
+                  for r in figures["tuned"] + figures["plain"])}
+    report["launch_speedup"] = report["launch_steps_per_s"] / report["plain_launch_steps_per_s"]
+    report["launch_plant_only_speedup"] = (report["launch_plant_only_steps_per_s"] /
+                                           report["plain_launch_plant_only_steps_per_s"])
+    settings = " ".join(f"{k}={v}" for k, v in tuned.items())
+    out(f"process environment ({name}, {runs} fresh processes each, alternately): {settings} "
+        f"{report['launch_steps_per_s']:,.0f} plant steps/s against neither "
+        f"{report['plain_launch_steps_per_s']:,.0f} (x{report['launch_speedup']:.2f}); plant "
+        f"alone {report['launch_plant_only_steps_per_s']:,.0f} against "
+        f"{report['plain_launch_plant_only_steps_per_s']:,.0f} "
+        f"(x{report['launch_plant_only_speedup']:.2f}); the same result: "
+        f"{report['launch_same_result']}")
     return report
 
 
@@ -545,7 +614,10 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
         "time_step_s": config.plant.time_step,
         "control_period_s": config.controller.control_period_s,
         "sequence": SCRIPTED_GRASP,
-        "machine": {"python": platform.python_version(), "processor": platform.machine()},
+        "machine": {"python": platform.python_version(), "processor": platform.machine(),
+                    # the process environment this run had (grasp.launch)
+                    "environment": {k: os.environ.get(k)
+                                    for k in ("GLIBC_TUNABLES", "OPENBLAS_NUM_THREADS")}},
         "objects": {},
     }
     for name in objects:
@@ -559,6 +631,7 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
             "paper's 250 frames/s")
     report["contact_models"] = bench_contact_models(config, objects[0], runs, steps, out)
     report.update(bench_replayed_trials(config, objects[0], out=out))
+    report.update(bench_launch_environment(config_path, objects[0], out=out))
     for n, contacts, suffix in ((10, random_contacts, ""), (20, random_contacts, ""),
                                 (10, spread_contacts, "_spread")):
         q = bench_quality(n, contacts=contacts)
