@@ -258,6 +258,9 @@ def test_bench_json_says_where_it_wrote_and_does_not_print_the_json(tmp_path, mo
     replayed = bench.bench_replayed_trials
     monkeypatch.setattr(bench, "bench_replayed_trials",
                         lambda config, name, out=print: replayed(config, name, 1, out))
+    launch = bench.bench_launch_environment
+    monkeypatch.setattr(bench, "bench_launch_environment",
+                        lambda config_path, name, out=print: launch(config_path, name, 1, out))
     path = tmp_path / "bench.json"
     assert main(["bench", "--objects", "box", "--runs", "1", "--json", str(path)]) == 0
     out = capsys.readouterr().out
@@ -278,3 +281,12 @@ def test_bench_json_says_where_it_wrote_and_does_not_print_the_json(tmp_path, mo
     # The rules run twice on a draw: the second replays the first, record for record.
     assert report["replayed_trials"] == report["replayed_trials_of"] == 1
     assert report["replayed_records_identical"] is True
+    # The process environment against neither of its settings, each in fresh processes: the
+    # grasp ends alike, bit for bit.
+    assert report["launch_environment"]["OPENBLAS_NUM_THREADS"] == "1"
+    assert report["launch_steps_per_s"] > 0 and report["plain_launch_steps_per_s"] > 0
+    assert report["launch_speedup"] == pytest.approx(report["launch_steps_per_s"]
+                                                     / report["plain_launch_steps_per_s"])
+    assert report["launch_same_result"] is True
+    assert "process environment (box, 1 fresh processes each" in out
+    assert set(report["machine"]["environment"]) == {"GLIBC_TUNABLES", "OPENBLAS_NUM_THREADS"}
