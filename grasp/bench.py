@@ -15,6 +15,8 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -27,6 +29,7 @@ from grasp import hand
 from grasp.config import HAND_CONTACT_MODELS, load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.episode import play
+from grasp.launch import launch_environment, libc_name
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
 from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
@@ -219,11 +222,6 @@ def bench_launch_environment(config_path, name, runs=3, out=print):
     `name`, full diagram and plant alone, each in a fresh process started with it and with
     neither of its settings (glibc's and OpenBLAS's defaults), alternately; the medians'
     ratios, and whether the object ends alike."""
-    import subprocess
-    import sys
-
-    from grasp.launch import launch_environment, libc_name
-
     tuned = launch_environment(libc_name())
     plain = {k: v for k, v in os.environ.items() if k not in tuned}
     if "GLIBC_TUNABLES" in tuned:
@@ -559,9 +557,6 @@ def _stored_state_bytes(config):
 def bench_memory(states=100_000, out=print):
     """Peak resident memory of a process that stores `states` states as training does, and
     how it grows: per state (the stored arrays and the k-d tree), and nothing else."""
-    import subprocess
-    import sys
-
     done = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(states)],
                           capture_output=True, text=True, check=True)
     result = json.loads(done.stdout.strip().splitlines()[-1])
