@@ -29,7 +29,7 @@ from grasp import hand
 from grasp.config import HAND_CONTACT_MODELS, load_config
 from grasp.diagram import add_scene, make_grasp_diagram
 from grasp.episode import play
-from grasp.launch import launch_environment, libc_name
+from grasp.launch import launch_environment, libc_name, process_environment
 from grasp.objects import resolve_object
 from grasp.qfunction import QFunction
 from grasp.quality import (ferrari_canny, hull_epsilon, primitive_wrenches, random_contacts,
@@ -611,8 +611,7 @@ def run_bench(json_path=None, objects=("box", "mug", "banana"), runs=5, config_p
         "sequence": SCRIPTED_GRASP,
         "machine": {"python": platform.python_version(), "processor": platform.machine(),
                     # the process environment this run had (grasp.launch)
-                    "environment": {k: os.environ.get(k)
-                                    for k in ("GLIBC_TUNABLES", "OPENBLAS_NUM_THREADS")}},
+                    "environment": process_environment()},
         "objects": {},
     }
     for name in objects:

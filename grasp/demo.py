@@ -39,6 +39,7 @@ from grasp.evaluation import (Batch, GreedyPolicy, JudgeSettings, RandomPolicy,
                               evaluate_batches, evaluation_pool, judge_settings, rules_policy,
                               run_trial, summary_row, trained_settings, trial_draws,
                               trial_seed)
+from grasp.launch import process_environment
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
 from grasp.report import (decisions_per_s, read_episodes, target_verdicts,
@@ -208,7 +209,8 @@ def run_demo(out_dir, config_path=None, quick=False, out=print, adjust=None):
         "time_step_ms": 1000 * config.plant.time_step,
         "policy_states": len(q), "policy_query_ms": time_policy_query(q),
         "quality_ms": time_held_grasp_quality(config, demo.train_object),
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"})
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "environment": process_environment()})  # the process environment it ran in
     summary = {"headline": headline(evaluations, q, q_alone, episodes, episodes_alone),
                "quick": quick,
                "evaluations": [{k: v for k, v in e.items() if k != "per_trial"}

@@ -23,6 +23,7 @@ import os
 import sys
 
 GLIBC_TUNABLES = "glibc.malloc.tcache_count=200"
+LAUNCH_VARIABLES = ("GLIBC_TUNABLES", "OPENBLAS_NUM_THREADS")
 
 
 def libc_name() -> str:
@@ -44,6 +45,11 @@ def launch_environment(libc: str) -> dict:
 def missing_variables(environ, libc: str) -> dict:
     """The launch environment's variables `environ` does not set (a user's own stay)."""
     return {k: v for k, v in launch_environment(libc).items() if k not in environ}
+
+
+def process_environment(environ=os.environ) -> dict:
+    """The launch variables as this process has them (None: unset): what a timing ran in."""
+    return {k: environ.get(k) for k in LAUNCH_VARIABLES}
 
 
 def main():

@@ -291,6 +291,17 @@ def _comparisons_table(comparisons):
             + "\n".join(rows) + "\n</table>")
 
 
+def _machine_text(timing):
+    """The machine and the process environment a run's timings were measured in (a run from
+    before the environment was recorded: the machine alone)."""
+    environment = timing.get("environment")
+    if not environment:
+        return timing.get("machine", "")
+    settings = ", ".join(f"{k}={'unset' if v is None else v or repr(v)}"
+                         for k, v in environment.items())  # set empty: ''
+    return f"{timing.get('machine', '')}; process environment {settings}"
+
+
 def _timing_table(timing):
     rows = [("episode wall time (s), training, mean", f"{timing['episode_wall_s']:.2f}",
              PAPER["episode_wall_s"]),
@@ -712,7 +723,7 @@ start and at every checkpoint of training.</p>
 {"".join(images)}
 <h2>Timing</h2>
 {_timing_table(summary['timing'])}
-<p>Measured on this machine ({html.escape(summary['timing'].get('machine', ''))}).</p>
+<p>Measured on this machine ({html.escape(_machine_text(summary['timing']))}).</p>
 {_config_section(run)}
 </body></html>
 """

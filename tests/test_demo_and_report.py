@@ -85,10 +85,13 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     assert timing["steps_per_s"] > 0 and timing["quality_ms"] > 0
     assert timing["decisions_per_s"] > 0 and timing["decisions_per_s_total"] > 0
     assert timing["training_s"] > 0 and timing["training_alone_s"] > 0
+    # The timings name the process environment they ran in (grasp.launch), on the page too.
+    assert set(timing["environment"]) == {"GLIBC_TUNABLES", "OPENBLAS_NUM_THREADS"}
     assert len(summary["quality_trace"]["epsilon"]) == 25  # one per decision of 2.5 s
     page = (demo_dir / "index.html").read_text()
     assert "<table>" in page and "box.html" in page and "learning_curve.svg" in page
     assert "box_moving.html" in page
+    assert "cores; process environment GLIBC_TUNABLES=" in page
     # The test set: the learned and the scripted policy on an object never trained on.
     assert {(r["policy"], r["object"], r["trials"]) for r in summary["test_set"]} == {
         ("learned", "can", 1), ("scripted", "can", 1)}
@@ -407,3 +410,18 @@ def test_the_learner_alone_decides_at_its_own_period_for_its_own_episodes():
     paper = alone_config(config)
     assert (paper.decision_period_s, paper.learner.episodes, paper.learner.checkpoint_every,
             paper.controller.approach_speed_m_per_s) == (0.1, 300, 60, 0.12)
+
+
+def test_the_page_names_the_process_environment_its_timings_ran_in():
+    from grasp.report import _machine_text
+
+    timing = {"machine": "x86_64, 2 cores",
+              "environment": {"GLIBC_TUNABLES": "", "OPENBLAS_NUM_THREADS": None}}
+    assert _machine_text(timing) == ("x86_64, 2 cores; process environment GLIBC_TUNABLES='', "
+                                     "OPENBLAS_NUM_THREADS=unset")
+    timing["environment"] = {"GLIBC_TUNABLES": "glibc.malloc.tcache_count=200",
+                             "OPENBLAS_NUM_THREADS": "1"}
+    assert _machine_text(timing).endswith(
+        "GLIBC_TUNABLES=glibc.malloc.tcache_count=200, OPENBLAS_NUM_THREADS=1")
+    # A run from before the environment was recorded: the machine alone.
+    assert _machine_text({"machine": "x86_64, 2 cores"}) == "x86_64, 2 cores"
