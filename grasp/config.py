@@ -297,10 +297,14 @@ class DemoConfig:
     train_object: str = "box"
     objects: list[str] = field(default_factory=lambda: ["box", "mug", "banana"])
     conditions: list[str] = field(default_factory=lambda: ["static", "moving"])
-    # Trials per object and condition: every policy at rest; the learned policy (which has
-    # targets there) moving; the others, moving, `moving_trials`.
+    # Trials per object and condition: every policy at rest, and moving the policies of
+    # `moving_target_policies`; the others, moving, `moving_trials`.
     trials: int = 20
     moving_trials: int = 5
+    # The policies with a target on the moving condition: the learned policy's success rates,
+    # and the rules, which it must beat on the pooled paired draws (each cell of a target
+    # comparison gets every draw, never the few of `moving_trials`).
+    moving_target_policies: list[str] = field(default_factory=lambda: ["learned", "rules"])
     seed: int = 1
     # The test set (objects never trained on, loaded as a user's files are): the learned and
     # the scripted policy, at rest, this many trials per object (0: skipped). `test_set`
@@ -584,10 +588,11 @@ def _validate_demo(d: DemoConfig):
         raise ConfigError(f"demo.alone_episodes must be at least 0, got {d.alone_episodes}")
     if not d.objects:
         raise ConfigError("demo.objects is empty")
-    for policy in d.standard_test_policies:
-        if policy not in DEMO_POLICIES:
-            raise ConfigError(f"demo.standard_test_policies: unknown policy {policy!r}; "
-                              f"expected some of {', '.join(DEMO_POLICIES)}")
+    for name in ("standard_test_policies", "moving_target_policies"):
+        for policy in getattr(d, name):
+            if policy not in DEMO_POLICIES:
+                raise ConfigError(f"demo.{name}: unknown policy {policy!r}; "
+                                  f"expected some of {', '.join(DEMO_POLICIES)}")
     for condition in d.conditions:
         if condition not in ("static", "moving"):
             raise ConfigError(f"demo.conditions: unknown condition {condition!r}; expected "

@@ -120,9 +120,10 @@ def make_quick(config):
 
 
 def trials_for(policy, condition, demo):
-    """Every policy runs `demo.trials` at rest; on the moving condition the learned policy
-    (which has targets there) runs as many, the others `demo.moving_trials`."""
-    if condition == "static" or policy == "learned":
+    """Every policy runs `demo.trials` at rest; on the moving condition the policies with
+    targets there (`demo.moving_target_policies`) run as many, the others
+    `demo.moving_trials`."""
+    if condition == "static" or policy in demo.moving_target_policies:
         return demo.trials
     return demo.moving_trials
 

@@ -122,6 +122,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("demo: {trials: 0}\n", "demo.trials must be at least 1"),
     ("demo: {standard_test_policies: [learned, greedy]}\n",
      "demo.standard_test_policies: unknown policy 'greedy'"),
+    ("demo: {moving_target_policies: [rule]}\n",
+     "demo.moving_target_policies: unknown policy 'rule'"),
     ("learner: {scale_gap_m: -0.01}\n",
      "learner.scale_gap_m must be 0 (not compared) or positive"),
     ("learner: {scale_extent_m: .inf}\n",

@@ -67,8 +67,10 @@ def test_the_demo_writes_policy_results_recordings_and_page(demo_dir):
     assert seen == {(p, c) for p in ("learned", "learned-alone", "rules", "scripted", "random")
                     for c in ("static", "moving")}
     for e in summary["evaluations"]:
-        on_moving = e["condition"] == "moving" and e["policy"] != "learned"
-        assert e["trials"] == (1 if on_moving else 2)
+        # Moving, the baselines run demo.moving_trials; the learned policy and the rules it
+        # must beat (demo.moving_target_policies) every draw.
+        few = e["condition"] == "moving" and e["policy"] not in ("learned", "rules")
+        assert e["trials"] == (1 if few else 2)
         # The standard test at rest only, for the learned and the scripted policy (the
         # default demo.standard_test_policies); a dash in the report where it did not run.
         standard = e["condition"] == "static" and e["policy"] in ("learned", "scripted")
@@ -134,10 +136,12 @@ def test_the_demo_pairs_policies_on_the_same_draws(demo_dir):
         won = sum(a[key] and not b[key] for a, b in zip(first["per_trial"], second["per_trial"]))
         lost = sum(b[key] and not a[key] for a, b in zip(first["per_trial"], second["per_trial"]))
         assert (cell["won"], cell["lost"], cell["trials"]) == (won, lost, 2)
-        # The moving cell pairs only the draws both ran (the baselines run one).
+        # The moving cell pairs only the draws both ran (the baselines run one; the rules,
+        # whose comparison with the learned policy is a target, every draw).
         (moving,) = [x for x in c["cells"] if x["condition"] == "moving"]
-        assert moving["trials"] == 1
-        assert c["pooled"]["trials"] == 3
+        both_full = (c["first"], c["second"]) == ("learned", "rules")
+        assert moving["trials"] == (2 if both_full else 1)
+        assert c["pooled"]["trials"] == (4 if both_full else 3)
     lines = [json.loads(x) for x in (demo_dir / "validation.jsonl").read_text().splitlines()]
     # Validated before training and at the checkpoint, always on the same draws.
     assert [v["episodes"] for v in lines] == [0, 2]
