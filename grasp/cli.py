@@ -1,4 +1,4 @@
-"""The `grasp` command: simulate, train, eval, merge, bench, demo and report.
+"""The `grasp` command: simulate, train, train-sb3, eval, merge, bench, demo and report.
 
 Every command checks all it was given (flags, the config, the object, output paths) before it
 starts; an error in it (a file, a name, a value) ends with one line on stderr that names it,
@@ -262,7 +262,12 @@ def _eval(args):
     from grasp.atomic import write_atomically
     from grasp.evaluation import evaluate, failures_text, make_policy
 
+    if args.record is not None and not args.html:
+        raise UsageError("--record K chooses the trial --html FILE records; give --html too")
     if args.objects:
+        if args.html:
+            raise UsageError("--html records one object's trial; it goes with --object, not "
+                             "--objects")
         config = _apply_parallel(args, load_config(args.config))
         policy = make_policy(args.policy, config)
         _say_how_it_acts(policy, config)
@@ -270,8 +275,15 @@ def _eval(args):
     if args.out or args.force:
         raise UsageError("--out and --force go with --objects; one object's results go to "
                          "--json FILE")
-    if args.json:
-        check_output_file(args.json, "--json")
+    recorded = 0 if args.record is None else args.record
+    if recorded >= args.trials:
+        raise UsageError(f"--record {recorded}: the evaluation has {_plural(args.trials, 'trial')}"
+                         f", numbered 0 to {args.trials - 1}")
+    for flag, path in (("--json", args.json), ("--html", args.html)):
+        if path:
+            check_output_file(path, flag)
+    if args.json and args.html and Path(args.json).resolve() == Path(args.html).resolve():
+        raise UsageError(f"--json and --html name the same file, {args.json}")
     config = _apply_parallel(args, load_config(args.config))
     if args.object is not None:
         config.scene.object = args.object
@@ -290,7 +302,27 @@ def _eval(args):
     if args.json:
         write_atomically(args.json, json.dumps(result, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.html:
+        _record(config, source, policy, args, recorded, result["per_trial"][recorded])
     return 0
+
+
+def _record(config, source, policy, args, trial, evaluated):
+    """Trial `trial` of the evaluation again, recorded into --html; said as its record says."""
+    from grasp.evaluation import failure, record_trial
+
+    record, _, _ = record_trial(config, source, policy, args.seed, args.html, args.condition,
+                                trial)
+    outcome = ("held through the pushes" if record["shake_success"] else
+               "lifted, not held through the pushes" if record["lift_success"] else
+               f"not lifted ({failure(record)})")
+    size = Path(args.html).stat().st_size
+    print(f"wrote {args.html} ({size / 1e6:.1f} MB): trial {trial}, {outcome}")
+    if (record["lift_success"], record["shake_success"]) != (evaluated["lift_success"],
+                                                             evaluated["shake_success"]):
+        # A trial is a function of its draw and seed: this would be a bug, and is said.
+        print(f"warning: the recorded trial {trial} ended otherwise than in the evaluation",
+              file=sys.stderr)
 
 
 def _demo(args):
@@ -543,6 +575,12 @@ def make_parser():
                             help="static: the object at rest on the table; moving: it starts "
                                  "8 cm away and slides toward the hand at 0.1-0.3 m/s "
                                  "(default: %(default)s)")
+    evaluation.add_argument("--html", default=None, metavar="FILE",
+                            help="also record one trial (--record) as a meshcat animation that "
+                                 "replays offline: the episode, the lift and the pushes, as the "
+                                 "evaluation ran them (default: none)")
+    evaluation.add_argument("--record", type=_count(0), default=None, metavar="K",
+                            help="the trial --html records (default: 0)")
     _add_workers(evaluation, "evaluation.workers")
     evaluation.add_argument("--config", default=None, metavar="FILE", help=CONFIG_HELP)
     evaluation.set_defaults(run=_eval)

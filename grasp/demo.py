@@ -35,10 +35,9 @@ from grasp.atomic import write_atomically
 from grasp.bench import time_held_grasp_quality
 from grasp.config import DEMO_POLICIES, load_config
 from grasp.evaluation import (Batch, GreedyPolicy, JudgeSettings, RandomPolicy,
-                              ScriptedPolicy, config_for_policy, deepest_penetration_m,
-                              evaluate_batches, evaluation_pool, judge_settings, rules_policy,
-                              run_trial, summary_row, trained_settings, trial_draws,
-                              trial_seed)
+                              ScriptedPolicy, deepest_penetration_m, evaluate_batches,
+                              evaluation_pool, judge_settings, record_trial, rules_policy,
+                              summary_row, trained_settings)
 from grasp.launch import process_environment
 from grasp.objects import ObjectModelError, resolve_object, resolve_objects, test_set_names
 from grasp.qfunction import QFunction
@@ -192,8 +191,8 @@ def run_demo(out_dir, config_path=None, quick=False, out=print, adjust=None):
     for name, condition in shots:
         config.scene.object = name
         file = f"{name}.html" if condition == "static" else f"{name}_{condition}.html"
-        record, trace, rate = record_trial(config, name, policies["learned"], demo.seed,
-                                           out_dir / file, condition)
+        record, trace, rate = record_demo_trial(config, name, policies["learned"], demo.seed,
+                                                out_dir / file, condition)
         recordings.append(dict(record, object=name, condition=condition, file=file, trial=0))
         steps_per_s.append(rate)
         if condition == "static" and (quality_trace is None or name == demo.train_object):
@@ -320,44 +319,14 @@ def decisions_per_s_total(runs):
     return decisions / wall if wall > 0 else 0.0
 
 
-def record_trial(config, name, policy, seed, html_path, condition="static"):
-    """Trial 0 of the evaluation seed, recorded; returns its record, the epsilon at each
-    decision of the episode, and the plant steps per second it ran at."""
-    from pydrake.systems.analysis import Simulator
-
-    from grasp.diagram import make_grasp_diagram
-    from grasp.recording import make_meshcat, recorder_for
-
-    config = config_for_policy(config, policy)
-    grasp = make_grasp_diagram(config, resolve_object(name), meshcat=make_meshcat())
-    simulator = Simulator(grasp.diagram)
-    recorder = recorder_for(grasp)
-    (draw,) = trial_draws(seed, 1, config.evaluation)
-    epsilon_port = grasp.diagram.GetOutputPort("epsilon")
-    times, epsilon = [], []
-
-    class Traced:
-        name = policy.name
-
-        def reset(self, s):
-            policy.reset(s)
-
-        def act(self, time_s, state, grasped=False):
-            times.append(time_s)
-            epsilon.append(float(epsilon_port.Eval(simulator.get_context())[0]))
-            return policy.act(time_s, state, grasped)
-
-    start = time.perf_counter()
-    record = run_trial(grasp, simulator, Traced(), draw, config.evaluation,
-                       trial_seed(seed, 0), condition, recorder=recorder)
-    wall = time.perf_counter() - start
-    recorder.stop_and_export(html_path)
-    sim_time = simulator.get_context().get_time()
-    rate = sim_time / config.plant.time_step / wall
+def record_demo_trial(config, name, policy, seed, html_path, condition="static"):
+    """Trial 0 of the evaluation seed on a shipped object, recorded: the page's summary of its
+    record, the epsilon at each decision of the episode, and its plant steps per second."""
+    record, trace, rate = record_trial(config, resolve_object(name), policy, seed, html_path,
+                                       condition)
     keep = ("lift_success", "shake_success", "epsilon_at_end", "time_to_grasp_s",
             "segments_in_contact", "yaw_rad", "friction", "mass_scale")
-    return ({k: record[k] for k in keep}, {"object": name, "times_s": times,
-                                           "epsilon": epsilon}, rate)
+    return {k: record[k] for k in keep}, dict(trace, object=name), rate
 
 
 def time_policy_query(q, repeats=200):

@@ -532,6 +532,49 @@ def run_trial(grasp, simulator, policy, draw: TrialDraw, ranges, seed, condition
     return record
 
 
+def record_trial(config, source, policy, seed, html_path, condition="static", trial=0):
+    """Trial `trial` of the draws of `seed` simulated again with a meshcat recording of its
+    episode, lift and pushes, written to `html_path` as a page that replays offline (the
+    standard test, which rewinds, is not run). Returns the trial's record (an evaluation's of
+    that draw, but for the standard test), the epsilon at each decision of its episode, and
+    the plant steps per wall second it ran at."""
+    import time
+
+    from pydrake.systems.analysis import Simulator
+
+    from grasp.diagram import make_grasp_diagram
+    from grasp.recording import make_meshcat, recorder_for
+
+    config = config_for_policy(config, policy)
+    grasp = make_grasp_diagram(config, source, meshcat=make_meshcat())
+    simulator = Simulator(grasp.diagram)
+    recorder = recorder_for(grasp)
+    draw = trial_draws(seed, trial + 1, config.evaluation)[trial]
+    epsilon_port = grasp.diagram.GetOutputPort("epsilon")
+    times, epsilon = [], []
+
+    class Traced:
+        name = policy.name
+
+        def reset(self, s):
+            policy.reset(s)
+
+        def act(self, time_s, state, grasped=False):
+            times.append(time_s)
+            epsilon.append(float(epsilon_port.Eval(simulator.get_context())[0]))
+            return policy.act(time_s, state, grasped)
+
+    start = time.perf_counter()
+    record = run_trial(grasp, simulator, Traced(), draw, config.evaluation,
+                       trial_seed(seed, trial), condition,
+                       judge_settings=judge_settings(config.evaluation), recorder=recorder)
+    wall = time.perf_counter() - start
+    record["trial"] = trial
+    recorder.stop_and_export(html_path)
+    rate = simulator.get_context().get_time() / config.plant.time_step / wall
+    return record, {"times_s": times, "epsilon": epsilon}, rate
+
+
 # --- evaluating a policy over seeded trials, in parallel when asked ------------------------
 class EvaluationWorld:
     """A worker's world for trials (grasp.workers): one diagram and simulator per object,

@@ -49,6 +49,49 @@ def test_simulate_writes_a_self_contained_recording(tmp_path, capsys):
     assert not list(html.parent.glob(".*.tmp"))
 
 
+def test_eval_records_the_trial_it_evaluated(tmp_path, capsys):
+    import json
+
+    html, results = tmp_path / "watch" / "box.html", tmp_path / "box.json"
+    code, out, err = run_cli(["eval", "--policy", "scripted", "--object", "box", "--trials", "2",
+                              "--record", "1", "--html", str(html), "--json", str(results),
+                              "--workers", "1"], capsys)
+    assert code == 0, err
+    assert "warning" not in err
+    text = html.read_text()
+    assert "<script" in text and "meshcat" in text.lower()
+    for marker in ('src="http', "src='http", 'src="//', "src='//"):
+        assert marker not in text
+    assert not list(html.parent.glob(".*.tmp"))
+    # The line names the recorded trial and ends as that trial of the evaluation ended.
+    trial = json.loads(results.read_text())["per_trial"][1]
+    (line,) = [x for x in out.splitlines() if x.startswith(f"wrote {html}")]
+    assert "trial 1, " in line
+    said = ("held through the pushes" if trial["shake_success"] else
+            "lifted, not held" if trial["lift_success"] else "not lifted")
+    assert said in line
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--trials", "2", "--record", "2"], "--record 2: the evaluation has 2 trials, numbered 0 "
+                                         "to 1"),
+    (["--record", "0"], "--record K chooses the trial --html FILE records; give --html too"),
+    (["--objects", "test_set", "--out", "OUT"], "--html records one object's trial; it goes "
+                                                "with --object, not --objects"),
+    (["--json", "HTML"], "--json and --html name the same file"),
+])
+def test_eval_refuses_a_recording_it_cannot_make(tmp_path, capsys, args, message):
+    html = tmp_path / "trial.html"
+    args = [str(tmp_path / "out") if a == "OUT" else str(html) if a == "HTML" else a
+            for a in args]
+    with_html = [] if "--record K" in message else ["--html", str(html)]
+    code, out, err = run_cli(["eval", "--policy", "scripted"] + args + with_html, capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and message in err
+    assert not html.exists() and not (tmp_path / "out").exists()
+    assert "trial 0" not in out  # refused before any trial ran
+
+
 def test_an_sdf_path_with_one_free_body_loads_as_the_object(ball_sdf, capsys):
     code, out, err = run_cli(["simulate", "--object", str(ball_sdf), "--actions",
                               "approach:0.2"], capsys)
