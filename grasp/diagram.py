@@ -33,7 +33,7 @@ from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import RewardSystem, make_effort_integrator
-from grasp.state import GraspStateObserver, reading_frame
+from grasp.state import GraspStateObserver, is_elongated, reading_frame
 
 
 @dataclass
@@ -51,6 +51,8 @@ class GraspDiagram:
     quality: GraspQualitySystem
     reward: RewardSystem
     object_length_m: float  # the torque scale L of the grasp quality
+    # The state reads the object's turn modulo a half turn (an elongated object's: state.py).
+    object_half_turn: bool = False
     visualizer: object = None
     meshcat: Meshcat = None
 
@@ -136,6 +138,7 @@ class Scene:
     object_source: ObjectSource
     object_corners_B: np.ndarray
     object_R_BS: object  # the frame the state reads the object's turn in (state.py), or None
+    object_half_turn: bool  # its turn read modulo a half turn (an elongated object's)
     joints: list
     actuators: list
     q_start: np.ndarray
@@ -184,6 +187,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
     corners_B = bounding_box_corners(obb_corners_B)
     R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
+    half_turn = config.scene.elongated_half_turn and is_elongated(
+        X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,
@@ -199,6 +204,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     return Scene(plant=plant, scene_graph=scene_graph, hand_instance=hand_instance,
                  object_body=object_body, object_source=object_source,
                  object_corners_B=corners_B, object_R_BS=R_BS,
+                 object_half_turn=half_turn,
                  joints=joints, actuators=actuators, q_start=q_start)
 
 
@@ -230,6 +236,7 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                         object_source=object_source, object_corners_B=scene.object_corners_B,
                         commander=commander, quality=signals.quality, reward=signals.reward,
                         object_length_m=signals.length_m,
+                        object_half_turn=scene.object_half_turn,
                         visualizer=visualizer, meshcat=meshcat)
 
 
@@ -279,7 +286,8 @@ def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
     object_state = plant.get_state_output_port(object_body.model_instance())
     observer = builder.AddSystem(GraspStateObserver(object_body.default_com(),
                                                     scene.object_corners_B,
-                                                    scene.object_R_BS))
+                                                    scene.object_R_BS,
+                                                    scene.object_half_turn))
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
 

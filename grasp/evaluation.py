@@ -78,11 +78,19 @@ def _object_in_palm(grasp, context):
     return state[:3].copy(), RollPitchYaw(state[6:9]).ToRotationMatrix()
 
 
+_HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
+
+
 def _pose_change(grasp, context, p_ref, R_ref):
-    """How far the object has moved (m) and turned (rad) in the palm from a reference."""
+    """How far the object has moved (m) and turned (rad) in the palm from a reference. An
+    object whose turn the state reads modulo a half turn may read a half turn apart at the two
+    times: the smaller turn is the one it made."""
     p, R = _object_in_palm(grasp, context)
-    return float(np.linalg.norm(p - p_ref)), \
-        float(RotationMatrix(R_ref.inverse() @ R).ToAngleAxis().angle())
+    turned = R_ref.inverse() @ R
+    turn = RotationMatrix(turned).ToAngleAxis().angle()
+    if grasp.object_half_turn:
+        turn = min(turn, RotationMatrix(turned @ _HALF_TURN).ToAngleAxis().angle())
+    return float(np.linalg.norm(p - p_ref)), float(turn)
 
 
 def _push_on_object(grasp, force_W):
@@ -295,8 +303,9 @@ class PolicySetting:
         return value
 
     def shown(self, value) -> str:
-        text = (f"({', '.join(f'{v:g}' for v in value)})" if isinstance(value, (list, tuple))
-                else f"{value:g}")
+        text = ("true" if value else "false") if isinstance(value, bool) else \
+            (f"({', '.join(f'{v:g}' for v in value)})" if isinstance(value, (list, tuple))
+             else f"{value:g}")
         return f"{text} {self.unit}" if self.unit else text
 
 
@@ -306,6 +315,8 @@ POLICY_SETTINGS = (
     PolicySetting("controller.grasp_centre_m", "brings an object under the grasp centre at",
                   "m"),
     PolicySetting("scene.elongated_ratio", "reads an object's turn with scene.elongated_ratio"),
+    PolicySetting("scene.elongated_half_turn",
+                  "reads an elongated object's turn with scene.elongated_half_turn"),
 )
 
 
@@ -322,9 +333,11 @@ def _trained_settings(config_yaml):
     from grasp.config import GraspConfig, config_from_yaml
 
     # A file written before an option was trained as the code before it acted: reading every
-    # object's turn in its own frame (a ratio of 0), the grasp centre under the finger roots.
+    # object's turn in its own frame (a ratio of 0) and over the whole circle, the grasp
+    # centre under the finger roots.
     before = GraspConfig()
     before.scene.elongated_ratio = 0.0
+    before.scene.elongated_half_turn = False
     before.controller.grasp_centre_m = [0.045, 0.0]
     config = config_from_yaml(config_yaml, defaults=before)
     return tuple((s.path, _frozen(s.of(config))) for s in POLICY_SETTINGS)

@@ -9,7 +9,9 @@ it lies at rest (upright, whatever the pose of its link), and for an elongated o
 footprint at least `scene.elongated_ratio` times as long as it is wide) that frame turned about
 its z so that its y axis lies along the footprint's long axis (`shape_turn`): yaw_HO = 0 lays
 it across the fingers whichever way its author drew its axes (the shipped banana's frame is
-that one already, and the shipped objects' links carry no pose of their own).
+that one already, and the shipped objects' links carry no pose of their own); with
+`scene.elongated_half_turn`, such an object's turn is read modulo a half turn (yaw_HO within
+±π/2), as its footprint has no head or tail.
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
@@ -73,19 +75,19 @@ def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:
 _AXIS_SNAP_RAD = math.radians(1.0)
 
 
-def shape_turn(points, elongated_ratio) -> float:
-    """The turn (rad, in (−π/2, π/2]) about z from the y axis to the long axis of the
-    footprint of `points` (their projection on the xy plane of the frame they are given in),
-    for a footprint at least `elongated_ratio` times as long as its least width; 0 for a
-    shorter one, and for a ratio of 0 (never). The least width of a convex polygon lies
-    across one of its edges: that edge is the long axis."""
+def long_axis_angle(points, elongated_ratio):
+    """The angle (rad) from the x axis to the long axis of the footprint of `points` (their
+    projection on the xy plane of the frame they are given in), for a footprint at least
+    `elongated_ratio` times as long as its least width; None for a shorter one, and for a
+    ratio of 0 (never). The least width of a convex polygon lies across one of its edges:
+    that edge is the long axis."""
     if not elongated_ratio:
-        return 0.0
+        return None
     xy = np.asarray(points, dtype=float)[:, :2]
     try:
         vertices = xy[ConvexHull(xy).vertices]
     except QhullError:
-        return 0.0  # the footprint is a line or a point: no width to compare
+        return None  # the footprint is a line or a point: no width to compare
     edges = np.roll(vertices, -1, axis=0) - vertices
     lengths = np.linalg.norm(edges, axis=1)
     directions = edges[lengths > 0] / lengths[lengths > 0, None]
@@ -93,8 +95,16 @@ def shape_turn(points, elongated_ratio) -> float:
     widths = np.ptp(vertices @ normals.T, axis=0)
     k = int(np.argmin(widths))
     if np.ptp(vertices @ directions[k]) < elongated_ratio * widths[k]:
+        return None
+    return math.atan2(directions[k, 1], directions[k, 0])
+
+
+def shape_turn(points, elongated_ratio) -> float:
+    """The turn (rad, in (−π/2, π/2]) about z from the y axis to the footprint's long axis
+    (`long_axis_angle`); 0 for a footprint that is not elongated."""
+    angle = long_axis_angle(points, elongated_ratio)
+    if angle is None:
         return 0.0
-    angle = math.atan2(directions[k, 1], directions[k, 0])
     quarter = round(angle / (math.pi / 2))
     if abs(angle - quarter * (math.pi / 2)) < _AXIS_SNAP_RAD:
         angle = quarter * (math.pi / 2)
@@ -104,6 +114,14 @@ def shape_turn(points, elongated_ratio) -> float:
     while turn > math.pi / 2:
         turn -= math.pi
     return turn
+
+
+def is_elongated(R_MB: RotationMatrix, points_B, elongated_ratio) -> bool:
+    """Whether the object's footprint (its collision points `points_B`, seen in the model
+    frame M, where B lies at R_MB at rest) is elongated: its turn is then read modulo a half
+    turn, as a footprint has no head or tail (`grasp_state`)."""
+    points_M = np.asarray(points_B, dtype=float) @ R_MB.matrix().T
+    return long_axis_angle(points_M, elongated_ratio) is not None
 
 
 def reading_frame(R_MB: RotationMatrix, points_B, elongated_ratio):
@@ -118,11 +136,18 @@ def reading_frame(R_MB: RotationMatrix, points_B, elongated_ratio):
     return R_MB.inverse() @ RotationMatrix.MakeZRotation(turn)
 
 
-def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None) -> np.ndarray:
+_HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
+
+
+def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
+                half_turn=False) -> np.ndarray:
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
     body frame, and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
-    body frame)."""
+    body frame). With `half_turn` (an elongated object), the orientation is read in S or in S
+    turned a half turn about its z, whichever puts yaw_HO within ±π/2: lying across the
+    fingers either way round is the same grasp, and the hand turns at most a quarter turn to
+    it where it turned up to a half."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
@@ -137,10 +162,14 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None) -> np
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
     extent = object_reach(R_PW, corners_W, p_WO)
     R_WS = R_WO if R_BS is None else R_WO @ R_BS
+    R_HS = RotationMatrix.MakeZRotation(-q[3]) @ R_WS
+    angles = RollPitchYaw(R_HS).vector()
+    if half_turn and abs(angles[2]) > math.pi / 2:
+        angles = RollPitchYaw(R_HS @ _HALF_TURN).vector()
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
-        RollPitchYaw(RotationMatrix.MakeZRotation(-q[3]) @ R_WS).vector(),
+        angles,
         q[_FLEXION],
         q[_ABDUCTION],
         [gap],
@@ -155,8 +184,9 @@ class GraspStateObserver(LeafSystem):
     never at every plant step.
     """
 
-    def __init__(self, p_BoBcm_B, corners_B, R_BS=None):
+    def __init__(self, p_BoBcm_B, corners_B, R_BS=None, half_turn=False):
         super().__init__()
+        self._half_turn = half_turn
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._corners_B = np.asarray(corners_B, dtype=float)
@@ -169,4 +199,4 @@ class GraspStateObserver(LeafSystem):
     def _calc(self, context, output):
         output.SetFromVector(grasp_state(self._hand_port.Eval(context),
                                          self._object_port.Eval(context), self._p_BoBcm_B,
-                                         self._corners_B, self._R_BS))
+                                         self._corners_B, self._R_BS, self._half_turn))

@@ -365,3 +365,60 @@ def test_an_elongated_object_reads_alike_whichever_way_its_author_drew_its_axes(
     assert bool(np.allclose(first[angles], second[angles], atol=1e-9)) is alike
     if not alike:  # each read in its author's frame: about a quarter turn apart
         assert second[angles[2]] - first[angles[2]] == pytest.approx(-np.pi / 2, abs=0.01)
+
+
+def _bar(tmp_path, half_turn):
+    """The diagram of the bar drawn along its y."""
+    from grasp.config import load_config
+    from grasp.objects import resolve_object
+
+    path = tmp_path / "bar.sdf"
+    path.write_text(_bar_sdf(False))
+    config = load_config()
+    config.scene.elongated_half_turn = half_turn
+    return make_grasp_diagram(config, resolve_object(str(path)))
+
+
+def _bar_state(grasp, yaw_rad, tilt=(0.05, -0.03)):
+    """The state of the bar turned `yaw_rad` in the world and tilted, the hand's heading
+    0.4 rad; and the context it was read from."""
+    context = grasp.diagram.CreateDefaultContext()
+    grasp.set_hand_start(context, [0.01, -0.02, 0.12], 0.4, "open")
+    R_WB = (RotationMatrix.MakeZRotation(yaw_rad)
+            @ RollPitchYaw(tilt[0], tilt[1], 0.0).ToRotationMatrix())
+    grasp.plant.SetFreeBodyPose(grasp.plant_context(context), grasp.object_body,
+                                RigidTransform(R_WB, [0, 0, 0.03]))
+    return grasp.diagram.GetOutputPort("state").Eval(context), context
+
+
+@pytest.mark.parametrize("half_turn", [True, False])
+def test_an_elongated_object_turned_a_half_turn_reads_its_turn_modulo_a_half_turn(
+        tmp_path, half_turn):
+    turned = [STATE_NAMES.index(n) for n in ("roll_HO", "pitch_HO", "yaw_HO")]
+    others = [i for i in range(len(STATE_NAMES)) if i not in turned]
+    grasp = _bar(tmp_path, half_turn)
+    first, _ = _bar_state(grasp, 1.0)
+    second, _ = _bar_state(grasp, 1.0 + np.pi)
+    # The bar's place, speed, reach and the hand's joints read the same either way round.
+    np.testing.assert_allclose(first[others], second[others], atol=1e-9)
+    assert first[turned] == pytest.approx([0.05, -0.03, 1.0 - 0.4], abs=1e-9)
+    if half_turn:
+        # Read in its frame turned a half turn: 0.6 rad beyond the hand's heading again, its
+        # tilt about that frame's x and y the other way.
+        assert second[turned] == pytest.approx([-0.05, 0.03, 1.0 - 0.4], abs=1e-9)
+    else:  # over the whole circle: 0.6 + π, that is 0.6 − π
+        assert second[turned] == pytest.approx([0.05, -0.03, 1.0 - 0.4 - np.pi], abs=1e-9)
+
+
+def test_the_judge_reads_the_turn_an_elongated_object_made_across_the_quarter_turn(tmp_path):
+    from grasp.evaluation import _object_in_palm, _pose_change
+
+    # yaw_HO 1.55 rad, then 1.60, which reads 1.60 − π: the bar turned 0.05 rad, not π − 0.05.
+    grasp = _bar(tmp_path, True)
+    before, context = _bar_state(grasp, 0.4 + 1.55, tilt=(0.0, 0.0))
+    after, later = _bar_state(grasp, 0.4 + 1.60, tilt=(0.0, 0.0))
+    yaw = STATE_NAMES.index("yaw_HO")
+    assert before[yaw] == pytest.approx(1.55) and after[yaw] == pytest.approx(1.60 - np.pi)
+    p_ref, R_ref = _object_in_palm(grasp, context)
+    shift, turn = _pose_change(grasp, later, p_ref, R_ref)
+    assert shift == pytest.approx(0.0, abs=1e-9) and turn == pytest.approx(0.05, abs=1e-9)

@@ -482,7 +482,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     from grasp.state import STATE_NAMES, STATE_SIZE
 
     config = load_config()
-    readings, centres = [], []
+    readings, halves, centres = [], [], []
     for text in (None, "framed", "before"):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
         trained = load_config()
@@ -493,12 +493,15 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         if text == "before":
             lines = q.metadata["config_yaml"].splitlines()
             q.metadata["config_yaml"] = "\n".join(
-                line for line in lines
-                if "elongated_ratio" not in line and "grasp_centre_m" not in line)
+                line for line in lines if "elongated_ratio" not in line
+                and "elongated_half_turn" not in line and "grasp_centre_m" not in line)
         acting = config_for_policy(config, GreedyPolicy(q))
         readings.append(acting.scene.elongated_ratio)
+        halves.append(acting.scene.elongated_half_turn)
         centres.append(acting.controller.grasp_centre_m)
     assert readings == [2.0, 0.0, 0.0]
+    # An elongated object's turn read modulo a half turn, but by a file from before it.
+    assert halves == [True, True, False]
     assert centres == [[0.06, 0.0], [0.07, 0.01], [0.045, 0.0]]
     # The evaluation's own config is left alone.
     assert config.scene.elongated_ratio == 2.0 and config.controller.grasp_centre_m == [0.06, 0.0]
