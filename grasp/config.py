@@ -134,8 +134,9 @@ class SceneConfig:
     # (the state's yaw_HO) read from its long axis, not from the axes its author drew
     # (grasp.state.shape_turn); 0: never (every object's turn read in its model frame).
     elongated_ratio: float = 2.0
-    # Such an object's turn read modulo a half turn (yaw_HO within ±π/2): lying across the
-    # fingers either way round is the same grasp (README, "The state").
+    # Such an object's turn read modulo a half turn (yaw_HO within ±π/2) where its footprint
+    # is the same turned a half turn about its centre of mass (a rod, not a banana): lying
+    # across the fingers either way round is then the same grasp (README, "The state").
     elongated_half_turn: bool = True
 
 

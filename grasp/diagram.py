@@ -33,7 +33,7 @@ from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import RewardSystem, make_effort_integrator
-from grasp.state import GraspStateObserver, is_elongated, reading_frame
+from grasp.state import GraspStateObserver, reading_frame, reads_modulo_half_turn
 
 
 @dataclass
@@ -51,7 +51,7 @@ class GraspDiagram:
     quality: GraspQualitySystem
     reward: RewardSystem
     object_length_m: float  # the torque scale L of the grasp quality
-    # The state reads the object's turn modulo a half turn (an elongated object's: state.py).
+    # The state reads the object's turn modulo a half turn (state.reads_modulo_half_turn).
     object_half_turn: bool = False
     visualizer: object = None
     meshcat: Meshcat = None
@@ -138,7 +138,7 @@ class Scene:
     object_source: ObjectSource
     object_corners_B: np.ndarray
     object_R_BS: object  # the frame the state reads the object's turn in (state.py), or None
-    object_half_turn: bool  # its turn read modulo a half turn (an elongated object's)
+    object_half_turn: bool  # its turn read modulo a half turn (state.reads_modulo_half_turn)
     joints: list
     actuators: list
     q_start: np.ndarray
@@ -187,8 +187,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
     corners_B = bounding_box_corners(obb_corners_B)
     R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
-    half_turn = config.scene.elongated_half_turn and is_elongated(
-        X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
+    half_turn = config.scene.elongated_half_turn and reads_modulo_half_turn(
+        X_MB.rotation(), obb_corners_B, object_body.default_com(), config.scene.elongated_ratio)
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,

@@ -10,8 +10,9 @@ footprint at least `scene.elongated_ratio` times as long as it is wide) that fra
 its z so that its y axis lies along the footprint's long axis (`shape_turn`): yaw_HO = 0 lays
 it across the fingers whichever way its author drew its axes (the shipped banana's frame is
 that one already, and the shipped objects' links carry no pose of their own); with
-`scene.elongated_half_turn`, such an object's turn is read modulo a half turn (yaw_HO within
-±π/2), as its footprint has no head or tail.
+`scene.elongated_half_turn`, such an object whose footprint is the same turned a half turn
+about its centre of mass has its turn read modulo a half turn (yaw_HO within ±π/2): it has no
+head or tail (`reads_modulo_half_turn`).
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
@@ -116,12 +117,28 @@ def shape_turn(points, elongated_ratio) -> float:
     return turn
 
 
-def is_elongated(R_MB: RotationMatrix, points_B, elongated_ratio) -> bool:
-    """Whether the object's footprint (its collision points `points_B`, seen in the model
-    frame M, where B lies at R_MB at rest) is elongated: its turn is then read modulo a half
-    turn, as a footprint has no head or tail (`grasp_state`)."""
-    points_M = np.asarray(points_B, dtype=float) @ R_MB.matrix().T
-    return long_axis_angle(points_M, elongated_ratio) is not None
+# A footprint whose half turn about the centre of mass lies within this share of its length
+# of itself is the same either way round.
+_HALF_TURN_TOLERANCE = 0.02
+
+
+def reads_modulo_half_turn(R_MB: RotationMatrix, points_B, p_BoBcm_B, elongated_ratio) -> bool:
+    """Whether the object's turn can be read modulo a half turn: its footprint (the collision
+    points `points_B`, seen in the model frame M, where B lies at R_MB at rest) is elongated
+    and turned a half turn about the centre of mass `p_BoBcm_B` is itself (a rod, a pen, a
+    bar: no head or tail). A curved one is not: a banana held the other way round is held
+    with its curve the other way."""
+    R = R_MB.matrix()
+    points_M = np.asarray(points_B, dtype=float) @ R.T
+    angle = long_axis_angle(points_M, elongated_ratio)
+    if angle is None:
+        return False
+    xy = points_M[:, :2] - (R @ np.asarray(p_BoBcm_B, dtype=float))[:2]
+    outline = xy[ConvexHull(xy).vertices]
+    turned = -outline
+    apart = np.linalg.norm(outline[:, None, :] - turned[None, :, :], axis=2)
+    length = np.ptp(outline @ np.array([math.cos(angle), math.sin(angle)]))
+    return max(apart.min(axis=1).max(), apart.min(axis=0).max()) <= _HALF_TURN_TOLERANCE * length
 
 
 def reading_frame(R_MB: RotationMatrix, points_B, elongated_ratio):
@@ -144,8 +161,8 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
     body frame, and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
-    body frame). With `half_turn` (an elongated object), the orientation is read in S or in S
-    turned a half turn about its z, whichever puts yaw_HO within ±π/2: lying across the
+    body frame). With `half_turn` (`reads_modulo_half_turn`), the orientation is read in S or
+    in S turned a half turn about its z, whichever puts yaw_HO within ±π/2: lying across the
     fingers either way round is the same grasp, and the hand turns at most a quarter turn to
     it where it turned up to a half."""
     q, v = hand_state[:N], hand_state[N:]

@@ -318,8 +318,8 @@ _BAR = ("<collision name='{name}'><pose>{x} {y} 0 0 0 0</pose><geometry><box><si
         "0.03</size></box></geometry></collision>")
 
 
-def _bar_sdf(along_x):
-    pieces = [("bar", 0.0, 0.0, 0.03, 0.16), ("nub", 0.02, 0.0, 0.02, 0.02)]
+def _bar_sdf(along_x, nub=True):
+    pieces = [("bar", 0.0, 0.0, 0.03, 0.16)] + ([("nub", 0.02, 0.0, 0.02, 0.02)] if nub else [])
     if along_x:
         pieces = [(n, -y, x, sy, sx) for n, x, y, sx, sy in pieces]
     ixx, iyy = (4e-5, 3.3e-4) if along_x else (3.3e-4, 4e-5)
@@ -368,12 +368,12 @@ def test_an_elongated_object_reads_alike_whichever_way_its_author_drew_its_axes(
 
 
 def _bar(tmp_path, half_turn):
-    """The diagram of the bar drawn along its y."""
+    """The diagram of the bar drawn along its y, without its nub: the same either way round."""
     from grasp.config import load_config
     from grasp.objects import resolve_object
 
     path = tmp_path / "bar.sdf"
-    path.write_text(_bar_sdf(False))
+    path.write_text(_bar_sdf(False, nub=False))
     config = load_config()
     config.scene.elongated_half_turn = half_turn
     return make_grasp_diagram(config, resolve_object(str(path)))
@@ -422,3 +422,27 @@ def test_the_judge_reads_the_turn_an_elongated_object_made_across_the_quarter_tu
     p_ref, R_ref = _object_in_palm(grasp, context)
     shift, turn = _pose_change(grasp, later, p_ref, R_ref)
     assert shift == pytest.approx(0.0, abs=1e-9) and turn == pytest.approx(0.05, abs=1e-9)
+
+
+def test_only_a_footprint_the_same_either_way_round_reads_its_turn_modulo_a_half_turn():
+    from grasp.state import reads_modulo_half_turn
+
+    identity, centre = RotationMatrix(), np.zeros(3)
+    bar = _rectangle(0.20, 0.05, 0.3)
+    assert reads_modulo_half_turn(identity, bar, centre, 2.0)
+    # Its centre of mass 3 cm toward one end (a hammer's): held either way round it is not
+    # the same grasp; nor is a bar with a nub on one side; a square has no long axis.
+    assert not reads_modulo_half_turn(identity, bar, [0.03 * np.cos(0.3), 0.03 * np.sin(0.3),
+                                                      0.0], 2.0)
+    nub = _rectangle(0.02, 0.02) + [0.0, 0.035, 0.0]
+    assert not reads_modulo_half_turn(identity, np.vstack([_rectangle(0.20, 0.05), nub]),
+                                      centre, 2.0)
+    assert not reads_modulo_half_turn(identity, _rectangle(0.06, 0.06), centre, 2.0)
+    assert not reads_modulo_half_turn(identity, bar, centre, 0.0)
+    # Of the shipped and test objects, the rod alone; the curved banana is not.
+    from grasp.config import load_config
+    from grasp.objects import resolve_object
+
+    read = {name: make_grasp_diagram(load_config(), resolve_object(name)).object_half_turn
+            for name in ("box", "mug", "banana", "rod", "tin")}
+    assert read == {"box": False, "mug": False, "banana": False, "rod": True, "tin": False}

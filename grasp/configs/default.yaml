@@ -113,7 +113,7 @@ scene:
   start_posture: open
   hand_gravity: false
   elongated_ratio: 2.0  # a footprint twice as long as wide: its turn read from its long axis
-  elongated_half_turn: true  # ... and modulo a half turn (no head or tail): yaw_HO within ±π/2
+  elongated_half_turn: true  # ... modulo a half turn if it has no head or tail (a rod): ±π/2
 learner:
   # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
