@@ -400,7 +400,8 @@ ZUCCHINI_LINK_SDF = """<?xml version="1.0"?>
 def test_an_object_whose_link_is_turned_reads_its_turn_in_its_upright_model_frame(write):
     # Lying along x either way, turned 0.7 rad on the table, under a hand turned 0.2 rad: both
     # read upright (roll = pitch = 0), the frame read turned a quarter turn on from the model
-    # frame's x to put its y along the long axis: yaw 0.7 − 0.2 + π/2; every other variable
+    # frame's x to put its y along the long axis: yaw 0.7 − 0.2 + π/2, which a zucchini, the
+    # same turned a half turn, reads modulo a half turn: 0.7 − 0.2 − π/2; every other variable
     # alike. Read in its link's frame the second sat at
     # pitch π/2, where roll and yaw are not defined (2 of 10 development draws lifted, 9 of 10
     # read in the model frame).
@@ -413,4 +414,4 @@ def test_an_object_whose_link_is_turned_reads_its_turn_in_its_upright_model_fram
         grasp.set_hand_start(context, [0.01, 0.0, 0.12], 0.2, "open")
         states.append(grasp.diagram.GetOutputPort("state").Eval(context))
     np.testing.assert_allclose(states[0], states[1], atol=1e-7)
-    np.testing.assert_allclose(states[0][6:9], [0.0, 0.0, 0.7 - 0.2 + np.pi / 2], atol=1e-7)
+    np.testing.assert_allclose(states[0][6:9], [0.0, 0.0, 0.7 - 0.2 - np.pi / 2], atol=1e-7)
