@@ -187,8 +187,10 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
     corners_B = bounding_box_corners(obb_corners_B)
     R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
-    half_turn = config.scene.elongated_half_turn and reads_modulo_half_turn(
-        X_MB.rotation(), obb_corners_B, object_body.default_com(), config.scene.elongated_ratio)
+    half_turn = (config.scene.elongated_half_turn or config.scene.symmetric_half_turn) \
+        and reads_modulo_half_turn(X_MB.rotation(), obb_corners_B, object_body.default_com(),
+                                   config.scene.elongated_ratio,
+                                   any_footprint=config.scene.symmetric_half_turn)
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,

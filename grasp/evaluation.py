@@ -317,6 +317,8 @@ POLICY_SETTINGS = (
     PolicySetting("scene.elongated_ratio", "reads an object's turn with scene.elongated_ratio"),
     PolicySetting("scene.elongated_half_turn",
                   "reads an elongated object's turn with scene.elongated_half_turn"),
+    PolicySetting("scene.symmetric_half_turn",
+                  "reads a symmetric object's turn with scene.symmetric_half_turn"),
 )
 
 
@@ -338,6 +340,7 @@ def _trained_settings(config_yaml):
     before = GraspConfig()
     before.scene.elongated_ratio = 0.0
     before.scene.elongated_half_turn = False
+    before.scene.symmetric_half_turn = False
     before.controller.grasp_centre_m = [0.045, 0.0]
     config = config_from_yaml(config_yaml, defaults=before)
     return tuple((s.path, _frozen(s.of(config))) for s in POLICY_SETTINGS)

@@ -12,7 +12,8 @@ it across the fingers whichever way its author drew its axes (the shipped banana
 that one already, and the shipped objects' links carry no pose of their own); with
 `scene.elongated_half_turn`, such an object whose footprint is the same turned a half turn
 about its centre of mass has its turn read modulo a half turn (yaw_HO within ±π/2): it has no
-head or tail (`reads_modulo_half_turn`).
+head or tail (`reads_modulo_half_turn`); with `scene.symmetric_half_turn`, so has any object
+whose footprint is the same turned a half turn (the square box, a can, a ball).
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
@@ -122,22 +123,30 @@ def shape_turn(points, elongated_ratio) -> float:
 _HALF_TURN_TOLERANCE = 0.02
 
 
-def reads_modulo_half_turn(R_MB: RotationMatrix, points_B, p_BoBcm_B, elongated_ratio) -> bool:
+def reads_modulo_half_turn(R_MB: RotationMatrix, points_B, p_BoBcm_B, elongated_ratio,
+                           any_footprint=False) -> bool:
     """Whether the object's turn can be read modulo a half turn: its footprint (the collision
-    points `points_B`, seen in the model frame M, where B lies at R_MB at rest) is elongated
-    and turned a half turn about the centre of mass `p_BoBcm_B` is itself (a rod, a pen, a
-    bar: no head or tail). A curved one is not: a banana held the other way round is held
-    with its curve the other way."""
+    points `points_B`, seen in the model frame M, where B lies at R_MB at rest) turned a half
+    turn about the centre of mass `p_BoBcm_B` is itself (a rod, a pen, a bar: no head or
+    tail), and it is elongated, or `any_footprint` (a square box, a can, a ball: held turned a
+    half turn, the same grasp). A curved one is not: a banana held the other way round is
+    held with its curve the other way; nor is a mug, its handle on the other side."""
     R = R_MB.matrix()
     points_M = np.asarray(points_B, dtype=float) @ R.T
     angle = long_axis_angle(points_M, elongated_ratio)
-    if angle is None:
+    if angle is None and not any_footprint:
         return False
     xy = points_M[:, :2] - (R @ np.asarray(p_BoBcm_B, dtype=float))[:2]
-    outline = xy[ConvexHull(xy).vertices]
+    try:
+        outline = xy[ConvexHull(xy).vertices]
+    except QhullError:
+        return False  # a footprint that is a line or a point: nothing to compare
     turned = -outline
     apart = np.linalg.norm(outline[:, None, :] - turned[None, :, :], axis=2)
-    length = np.ptp(outline @ np.array([math.cos(angle), math.sin(angle)]))
+    # The tolerance is a share of the footprint's length along its long axis, or of its
+    # widest span where it has none.
+    length = (np.ptp(outline @ np.array([math.cos(angle), math.sin(angle)])) if angle is not None
+              else np.linalg.norm(outline[:, None, :] - outline[None, :, :], axis=2).max())
     return max(apart.min(axis=1).max(), apart.min(axis=0).max()) <= _HALF_TURN_TOLERANCE * length
 
 

@@ -375,7 +375,7 @@ def _bar(tmp_path, half_turn):
     path = tmp_path / "bar.sdf"
     path.write_text(_bar_sdf(False, nub=False))
     config = load_config()
-    config.scene.elongated_half_turn = half_turn
+    config.scene.elongated_half_turn = config.scene.symmetric_half_turn = half_turn
     return make_grasp_diagram(config, resolve_object(str(path)))
 
 
@@ -439,10 +439,30 @@ def test_only_a_footprint_the_same_either_way_round_reads_its_turn_modulo_a_half
                                       centre, 2.0)
     assert not reads_modulo_half_turn(identity, _rectangle(0.06, 0.06), centre, 2.0)
     assert not reads_modulo_half_turn(identity, bar, centre, 0.0)
-    # Of the shipped and test objects, the rod alone; the curved banana is not.
+    # Any footprint the same turned a half turn, elongated or not: the square, turned or
+    # not, and the bar; not the bar with its centre of mass off its middle or with a nub,
+    # nor a square whose centre of mass lies 2 mm off its middle (its half turn 4 mm away,
+    # past 2% of its 8.5 cm span).
+    for footprint in (_rectangle(0.06, 0.06), _rectangle(0.06, 0.06, 0.7), bar):
+        assert reads_modulo_half_turn(identity, footprint, centre, 2.0, any_footprint=True)
+    assert not reads_modulo_half_turn(identity, bar, [0.03 * np.cos(0.3), 0.03 * np.sin(0.3),
+                                                      0.0], 2.0, any_footprint=True)
+    assert not reads_modulo_half_turn(identity, np.vstack([_rectangle(0.20, 0.05), nub]),
+                                      centre, 2.0, any_footprint=True)
+    assert not reads_modulo_half_turn(identity, _rectangle(0.06, 0.06), [0.002, 0.0, 0.0],
+                                      2.0, any_footprint=True)
+    # Of the shipped and test objects: the box, the rod and the round tin; not the mug, its
+    # handle on one side, nor the curved banana. With scene.symmetric_half_turn off, the rod
+    # alone (elongated_half_turn).
     from grasp.config import load_config
     from grasp.objects import resolve_object
 
+    names = ("box", "mug", "banana", "rod", "tin")
+    plain = load_config()
+    plain.scene.symmetric_half_turn = False
     read = {name: make_grasp_diagram(load_config(), resolve_object(name)).object_half_turn
-            for name in ("box", "mug", "banana", "rod", "tin")}
+            for name in names}
+    assert read == {"box": True, "mug": False, "banana": False, "rod": True, "tin": True}
+    read = {name: make_grasp_diagram(plain, resolve_object(name)).object_half_turn
+            for name in names}
     assert read == {"box": False, "mug": False, "banana": False, "rod": True, "tin": False}

@@ -494,14 +494,15 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
             lines = q.metadata["config_yaml"].splitlines()
             q.metadata["config_yaml"] = "\n".join(
                 line for line in lines if "elongated_ratio" not in line
-                and "elongated_half_turn" not in line and "grasp_centre_m" not in line)
+                and "half_turn" not in line and "grasp_centre_m" not in line)
         acting = config_for_policy(config, GreedyPolicy(q))
         readings.append(acting.scene.elongated_ratio)
-        halves.append(acting.scene.elongated_half_turn)
+        halves.append((acting.scene.elongated_half_turn, acting.scene.symmetric_half_turn))
         centres.append(acting.controller.grasp_centre_m)
     assert readings == [2.0, 0.0, 0.0]
-    # An elongated object's turn read modulo a half turn, but by a file from before it.
-    assert halves == [True, True, False]
+    # An elongated or symmetric object's turn read modulo a half turn, but by a file from
+    # before the options.
+    assert halves == [(True, True), (True, True), (False, False)]
     assert centres == [[0.06, 0.0], [0.07, 0.01], [0.045, 0.0]]
     # The evaluation's own config is left alone.
     assert config.scene.elongated_ratio == 2.0 and config.controller.grasp_centre_m == [0.06, 0.0]

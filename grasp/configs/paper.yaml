@@ -6,6 +6,7 @@ reward:
   wp: 0.1
 scene:
   elongated_ratio: 0.0  # every object's turn read in its own frame
+  symmetric_half_turn: false  # ... over the whole circle
 learner:
   episodes: 300
   episodes_per_round: 8
