@@ -138,9 +138,9 @@ class SceneConfig:
     # is the same turned a half turn about its centre of mass (a rod, not a banana): lying
     # across the fingers either way round is then the same grasp (README, "The state").
     elongated_half_turn: bool = True
-    # ... and so is any other object's whose footprint is the same turned a half turn (the
-    # square box, a can, a ball), elongated or not: held turned a half turn it is held alike,
-    # and the hand turns at most a quarter turn to it (README, "The state").
+    # ... and so is the turn of every object whose footprint is the same turned a half turn
+    # (the square box, a can, a ball), elongated or not: held turned a half turn it is held
+    # alike, and the hand turns at most a quarter turn to it (README, "The state").
     symmetric_half_turn: bool = True
 
 
