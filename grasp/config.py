@@ -243,13 +243,19 @@ class LearnerConfig:
     # the same draws each time; a learning curve in grasps (DIR/validation.jsonl).
     validation_trials: int = 0
     validation_seed: int = 7
-    # An episode ends when the object's centre of mass has moved this far across the table.
+    # An episode ends when the object's centre of mass has moved this far across the table
+    # from its place in the scene (a sliding object's, where the moving condition carries it).
     knocked_away_m: float = 0.10
     initiation_set: list[InitiationState] = field(default_factory=_default_initiation_set)
     # SARSA episodes start from the initiation set in turn (the paper), or, with `start_draws`,
     # each from a start drawn like an evaluation trial's (palm offset, object yaw, mass,
     # friction: the `evaluation` ranges) with the episode's own seed.
     start_draws: bool = False
+    # With `start_draws`, this share of the episodes (spread evenly: every second one at 0.5)
+    # starts in the evaluation's moving condition, the object sliding toward the hand at a
+    # drawn speed from a drawn direction; the rest at rest. 0: never (the paper's objects lie
+    # still).
+    moving_share: float = 0.0
     # Credit for the delayed grasp reward. The paper: one-step SARSA targets, replayed in
     # episode order. `replay_backward` replays an episode from its end, so that its last
     # reward reaches its first decision at once; `trace_decay` (λ) takes λ-returns as targets
@@ -491,7 +497,7 @@ def validate(config: GraspConfig) -> GraspConfig:
 
 def _validate_learner(config: GraspConfig):
     L = config.learner
-    for name in ("exploration", "learning_rate", "discount", "trace_decay"):
+    for name in ("exploration", "learning_rate", "discount", "trace_decay", "moving_share"):
         value = getattr(L, name)
         if not (math.isfinite(value) and 0 <= value <= 1):
             raise ConfigError(f"learner.{name} must be in [0, 1], got {value!r}")
@@ -501,6 +507,9 @@ def _validate_learner(config: GraspConfig):
     if not (math.isfinite(L.exploration_hold) and L.exploration_hold >= 1):
         raise ConfigError(f"learner.exploration_hold must be a number >= 1, got "
                           f"{L.exploration_hold!r}")
+    if L.moving_share > 0 and not L.start_draws:
+        raise ConfigError(f"learner.moving_share ({L.moving_share}) needs learner.start_draws: "
+                          "the initiation set's starts lie still")
     if L.kernel_read not in KERNEL_READS:
         raise ConfigError(f"learner.kernel_read must be one of {', '.join(KERNEL_READS)}, got "
                           f"{L.kernel_read!r}")

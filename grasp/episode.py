@@ -79,6 +79,9 @@ class TableDrive:
         com = grasp.object_body.default_com()
         self._p_BoBq_B = np.array([com[0], com[1], grasp.object_corners_B[:, 2].min()])
         self._start = self._com_motion(context)[0]
+        # Where it is carried: its place in the scene, from which an episode tells an object
+        # knocked away (not from where it started sliding, 8 cm off).
+        self.place_xy = self._start + distance_m * self._toward
         self.driving = True
 
     @classmethod
@@ -156,6 +159,8 @@ class DecisionLoop:
             self._action.FixValue(live, [0.0])
         self.simulator.Initialize()
         _, self._start_com, _ = object_motion(self._object.Eval(live), self._p_com)
+        if self.drive is not None:  # a sliding object is lost away from its place, not its start
+            self._start_com[:2] = self.drive.place_xy
         self.decisions = 0
 
     def state(self) -> np.ndarray:

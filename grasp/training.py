@@ -16,6 +16,7 @@ one.)
 
 import copy
 import json
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ from grasp.atomic import write_atomically
 from grasp.config import (GraspConfig, config_from_yaml, config_to_yaml, load_config,
                           validate)
 from grasp.diagram import make_grasp_diagram
-from grasp.episode import SIMULATION_ERRORS, DecisionLoop, error_line
+from grasp.episode import SIMULATION_ERRORS, DecisionLoop, TableDrive, error_line
 from grasp.evaluation import (GreedyPolicy, JudgeSettings, TrialDraw, judge_grasp, replays,
                               run_trial, summarize, training_draw, trial_draws, trial_seed,
                               trial_start)
@@ -72,6 +73,13 @@ def learning_settings(config: GraspConfig, seed: int, training=True) -> Learning
                             exploring_starts=L.exploring_starts)
 
 
+def episode_condition(moving_share, episode) -> str:
+    """The condition drawn training episode `episode` starts in: "moving" for a share
+    `moving_share` of the episodes, spread evenly (at 0.5 the odd ones), else "static"."""
+    moving = math.floor((episode + 1) * moving_share) > math.floor(episode * moving_share)
+    return "moving" if moving else "static"
+
+
 GRASP_HOLD_S = 0.4  # how long the grasping action goes on before a grasp is tested
 # The grasp tests of `learner.grasp_test`: the evaluation's judge in brief (a 6 cm lift; then,
 # for "shake", pushes of 0.2 s along each axis).
@@ -111,6 +119,7 @@ class EpisodeResult:
     sim_s: float
     error: str = None  # why the simulation failed (then end is "failed"), or None
     grasp_tests: int = 0  # how many grasps were tested (learner.grasp_test)
+    condition: str = "static"  # the condition the episode started in (learner.moving_share)
 
 
 def at_training_step(config: GraspConfig) -> GraspConfig:
@@ -140,14 +149,27 @@ class TrainingWorld:
 
     def start_context(self, grasp, start_index, episode=None):
         """The context an episode starts from: initiation state `start_index`, or, when
-        `episode` is given, that episode's start drawn from the evaluation's ranges."""
+        `episode` is given, that episode's start drawn from the evaluation's ranges, in its
+        condition (`episode_condition`; its drive: `start_drive`)."""
         ranges = self.config.evaluation
         if episode is not None:
             draw = training_draw(self.config.learner.seed, episode, ranges)
-            return trial_start(grasp, draw, "static", ranges)
+            condition = episode_condition(self.config.learner.moving_share, episode)
+            return trial_start(grasp, draw, condition, ranges)
         start = self.config.learner.initiation_set[start_index]
         draw = TrialDraw(palm_offset_m=tuple(start.palm_offset_m), yaw_rad=start.object_yaw_rad)
         return trial_start(grasp, draw, "static", ranges, start.wrist_rad, start.posture)
+
+    def start_drive(self, episode=None):
+        """The moving condition's drive of drawn episode `episode`, for `DecisionLoop.begin`
+        (None at rest, and for an initiation state)."""
+        if episode is None:
+            return None
+        ranges = self.config.evaluation
+        return TableDrive.for_condition(
+            episode_condition(self.config.learner.moving_share, episode),
+            training_draw(self.config.learner.seed, episode, ranges),
+            ranges.moving_start_distance_m)
 
     def run_episode(self, q: QFunction, index: int, seed: int, start_index: int,
                     training=True):
@@ -159,8 +181,10 @@ class TrainingWorld:
         learner.reseed(seed)
         learner.decisions = []
         drawn = index if config.learner.start_draws and training else None
+        condition = "static" if drawn is None else episode_condition(
+            config.learner.moving_share, drawn)
         loop = DecisionLoop(self.grasp, self.simulator)
-        loop.begin(self.start_context(self.grasp, start_index, drawn))
+        loop.begin(self.start_context(self.grasp, start_index, drawn), self.start_drive(drawn))
         context = loop.context
         steps = int(round(config.learner.episode_time_s / self.dt))
         wall_start = time.perf_counter()
@@ -179,7 +203,8 @@ class TrainingWorld:
             final_reward=float(run.rewards[-1]) if run.rewards else 0.0, terms=run.terms_sum,
             total=float(sum(run.rewards)), grasped=run.end == "grasp", end=run.end,
             max_epsilon=float(run.max_epsilon), wall_s=time.perf_counter() - wall_start,
-            sim_s=context.get_time(), error=run.error, grasp_tests=run.tests)
+            sim_s=context.get_time(), error=run.error, grasp_tests=run.tests,
+            condition=condition)
 
     def _advance(self, loop, steps, run):
         """The episode's decision steps (the learner in the diagram chooses), into `run`."""
@@ -364,6 +389,8 @@ def _episode_record(result: EpisodeResult, q: QFunction) -> dict:
               "max_epsilon": result.max_epsilon, "states_stored": len(q),
               "wall_s": round(result.wall_s, 4), "sim_s": round(result.sim_s, 4),
               "error": result.error, "grasp_tests": result.grasp_tests}
+    if result.condition != "static":  # logs of runs at rest read as they always have
+        record["condition"] = result.condition
     record.update({name: float(v) for name, v in zip(TERM_NAMES, result.terms)})
     return record
 

@@ -9,12 +9,14 @@ import pytest
 from grasp.actions import ACTION_NAMES, action_index
 from grasp.cli import main
 from grasp.config import PAPER_CONFIG, InitiationState, load_config
+from grasp.evaluation import training_draw
 from grasp.strategy import StrategyError, parse_rule
 from grasp.learner import LearningSettings
 from grasp.qfunction import QFunction
 from grasp.reward import TERM_NAMES
 from grasp.state import STATE_NAMES, STATE_SIZE
-from grasp.training import EpisodeResult, TrainingWorld, apply_episode, make_qfunction, train
+from grasp.training import (EpisodeResult, TrainingWorld, apply_episode, episode_condition,
+                            make_qfunction, train)
 
 
 def tiny_config(episodes=4):
@@ -322,6 +324,43 @@ def test_an_episode_names_how_it_ended():
     world = TrainingWorld(config)
     result = world.run_episode(make_qfunction(config), 0, 1, 0)
     assert result.end == "time limit" and result.error is None and len(result.decisions) == 3
+
+
+def test_a_share_of_drawn_episodes_starts_moving_spread_evenly():
+    assert [episode_condition(0.5, k) for k in range(4)] == ["static", "moving"] * 2
+    # A quarter: episodes 3, 7, 11, ... (the share reached at each one's end).
+    assert [k for k in range(12) if episode_condition(0.25, k) == "moving"] == [3, 7, 11]
+    assert {episode_condition(0.0, k) for k in range(50)} == {"static"}
+    assert {episode_condition(1.0, k) for k in range(50)} == {"moving"}
+    assert sum(episode_condition(0.3, k) == "moving" for k in range(100)) == 30
+
+
+def test_a_moving_episode_starts_sliding_and_runs_past_where_it_started(tmp_path):
+    # Every drawn episode moving; the palm 30 cm up, out of the way: the box starts 8 cm from
+    # its place, sliding toward it at the drawn speed, and is carried past it. It is not lost
+    # 10 cm from where it started (the drive takes it 16 cm), only 10 cm from its place.
+    config = load_config()
+    L = config.learner
+    L.moving_share, L.start_draws, L.episode_time_s = 1.0, True, 1.0
+    config.evaluation.palm_start_from_top_m = [0.0, 0.0, 0.30]
+    world = TrainingWorld(config)
+    draw = training_draw(L.seed, 0, config.evaluation)
+    context = world.start_context(world.grasp, 0, 0)
+    object_state = world.grasp.diagram.GetOutputPort("object_state").Eval(context)
+    speed = np.linalg.norm(object_state[10:12])
+    assert speed == pytest.approx(draw.speed_m_per_s, rel=1e-9)
+    result = world.run_episode(make_qfunction(config), 0, 1, 0)
+    assert result.condition == "moving" and result.error is None
+    assert result.end == "time limit" and len(result.decisions) == 10
+
+
+def test_a_run_with_moving_episodes_logs_their_condition(tmp_path):
+    config = tiny_config(episodes=2)
+    config.learner.start_draws, config.learner.moving_share = True, 0.5
+    train(config, tmp_path, workers=1, progress=lambda *a: None)
+    log = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert [r.get("condition", "static") for r in log] == ["static", "moving"]
+    assert "condition" not in log[0]  # a run at rest logs as it always has
 
 
 def test_a_validation_trial_decided_alike_at_a_later_check_is_not_simulated_again(tmp_path):

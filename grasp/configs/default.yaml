@@ -149,6 +149,7 @@ learner:
   episodes_per_round: 8
   value_iteration_depth: 1
   start_draws: true        # episodes start from draws of the evaluation's ranges, any yaw
+  moving_share: 0.0        # none of them sliding (0.5: every second; README, "What learning buys")
   replay_backward: true    # λ-returns, replayed from the episode's end
   trace_decay: 0.8
   grasp_test: lift         # Rq only for a grasp that holds through a short lift
