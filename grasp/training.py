@@ -147,15 +147,19 @@ class TrainingWorld:
         self.fixed_simulator = Simulator(self.fixed.diagram)
         self.dt = config.decision_period_s
 
+    def episode_draw(self, episode):
+        """(draw, condition) of drawn training episode `episode` (`episode_condition`)."""
+        L = self.config.learner
+        return (training_draw(L.seed, episode, self.config.evaluation),
+                episode_condition(L.moving_share, episode))
+
     def start_context(self, grasp, start_index, episode=None):
         """The context an episode starts from: initiation state `start_index`, or, when
         `episode` is given, that episode's start drawn from the evaluation's ranges, in its
-        condition (`episode_condition`; its drive: `start_drive`)."""
+        condition (its drive: `start_drive`)."""
         ranges = self.config.evaluation
         if episode is not None:
-            draw = training_draw(self.config.learner.seed, episode, ranges)
-            condition = episode_condition(self.config.learner.moving_share, episode)
-            return trial_start(grasp, draw, condition, ranges)
+            return trial_start(grasp, *self.episode_draw(episode), ranges)
         start = self.config.learner.initiation_set[start_index]
         draw = TrialDraw(palm_offset_m=tuple(start.palm_offset_m), yaw_rad=start.object_yaw_rad)
         return trial_start(grasp, draw, "static", ranges, start.wrist_rad, start.posture)
@@ -165,11 +169,9 @@ class TrainingWorld:
         (None at rest, and for an initiation state)."""
         if episode is None:
             return None
-        ranges = self.config.evaluation
-        return TableDrive.for_condition(
-            episode_condition(self.config.learner.moving_share, episode),
-            training_draw(self.config.learner.seed, episode, ranges),
-            ranges.moving_start_distance_m)
+        draw, condition = self.episode_draw(episode)
+        return TableDrive.for_condition(condition, draw,
+                                        self.config.evaluation.moving_start_distance_m)
 
     def run_episode(self, q: QFunction, index: int, seed: int, start_index: int,
                     training=True):
@@ -181,8 +183,7 @@ class TrainingWorld:
         learner.reseed(seed)
         learner.decisions = []
         drawn = index if config.learner.start_draws and training else None
-        condition = "static" if drawn is None else episode_condition(
-            config.learner.moving_share, drawn)
+        condition = "static" if drawn is None else self.episode_draw(drawn)[1]
         loop = DecisionLoop(self.grasp, self.simulator)
         loop.begin(self.start_context(self.grasp, start_index, drawn), self.start_drive(drawn))
         context = loop.context
