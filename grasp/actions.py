@@ -28,6 +28,7 @@ from grasp.state import FREE_BODY_STATE_SIZE, object_motion, object_reach
 
 N_ACTUATORS = len(hand.HAND_JOINTS)
 PALM = slice(0, 3)
+PALM_Z = 2  # the palm's height
 WRIST = 3
 
 
@@ -120,10 +121,20 @@ def palm_move_law(direction_H, speed_m_per_s):
     return law
 
 
-def wrist_turn_law(sign, speed_rad_per_s):
+def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, clearance_m=0.0, climb_m_per_s=0.0):
+    """Turns the wrist target; with a `clearance_m`, the palm's target also climbs until the
+    palm's face is that far above the object's top (its collision corners `corners_B`)."""
+    corners_B = None if corners_B is None else np.asarray(corners_B)
+
     def law(q_d, hand_state, object_state, dt):
         q = q_d.copy()
         q[WRIST] += sign * speed_rad_per_s * dt
+        if clearance_m > 0:
+            x = object_state()
+            R_WO = object_motion(x, np.zeros(3))[0]
+            top_z = (corners_B @ R_WO.matrix().T + x[4:7])[:, 2].max()
+            safe_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
+            q[PALM_Z] = min(max(q_d[PALM_Z], safe_z), q_d[PALM_Z] + climb_m_per_s * dt)
         return q
     return law
 
@@ -189,7 +200,8 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():
-        laws[name] = wrist_turn_law(sign, c.wrist_speed_rad_per_s)
+        laws[name] = wrist_turn_law(sign, c.wrist_speed_rad_per_s, corners_B,
+                                    c.turn_clearance_m, c.palm_speed_m_per_s)
     assert tuple(laws) == ACTION_NAMES
     return laws
 

@@ -85,6 +85,10 @@ class ControllerConfig:
     approach_safe_height_m: float = 0.03
     # The approach's own speed (the learner alone's: `demo.alone_approach_speed_m_per_s`).
     approach_speed_m_per_s: float = 0.12
+    # While the wrist turns, the palm climbs (at palm_speed_m_per_s) until its face is this far
+    # above the object's top, so that the open thumb, hanging 3 cm below it, does not sweep an
+    # object that lies beside the palm (0: the turn never moves the palm).
+    turn_clearance_m: float = 0.0
     # An object that reaches less than this from its centre of mass along both of the palm's
     # axes (a pen standing: e_PO_x, e_PO_y) is brought under the pinch point, between the
     # thumb's and the index's tips, rather than the grasp centre (0: never).
@@ -427,6 +431,9 @@ def validate(config: GraspConfig) -> GraspConfig:
     if len(c.grasp_centre_m) != 2 or not all(math.isfinite(v) for v in c.grasp_centre_m):
         raise ConfigError(f"controller.grasp_centre_m must be two finite numbers (x, y in the "
                           f"palm frame, m), got {c.grasp_centre_m}")
+    if not (math.isfinite(c.turn_clearance_m) and c.turn_clearance_m >= 0):
+        raise ConfigError(f"controller.turn_clearance_m must be a number >= 0 (0: never), got "
+                          f"{c.turn_clearance_m}")
     if not (math.isfinite(c.narrow_reach_m) and c.narrow_reach_m >= 0):
         raise ConfigError(f"controller.narrow_reach_m must be a number >= 0 (0: never), got "
                           f"{c.narrow_reach_m}")

@@ -319,6 +319,8 @@ POLICY_SETTINGS = (
                   "reads an elongated object's turn with scene.elongated_half_turn"),
     PolicySetting("scene.symmetric_half_turn",
                   "reads a symmetric object's turn with scene.symmetric_half_turn"),
+    PolicySetting("controller.turn_clearance_m",
+                  "turns its wrist with the palm climbing to controller.turn_clearance_m =", "m"),
 )
 
 
@@ -336,8 +338,9 @@ def _trained_settings(config_yaml):
 
     # A file written before an option was trained as the code before it acted: reading every
     # object's turn in its own frame (a ratio of 0) and over the whole circle, the grasp
-    # centre under the finger roots.
+    # centre under the finger roots, the wrist turned without the palm climbing.
     before = GraspConfig()
+    before.controller.turn_clearance_m = 0.0
     before.scene.elongated_ratio = 0.0
     before.scene.elongated_half_turn = False
     before.scene.symmetric_half_turn = False

@@ -176,6 +176,35 @@ def test_action_input_must_name_a_basis_action(config):
         actions.action_index("wiggle")
 
 
+def test_a_turn_climbs_to_its_clearance_above_the_object_and_no_further(config):
+    """A 10 cm box on the table (its top at 0.1 m), turned at 1.5 rad/s for one 20 ms period:
+    the wrist target turns 0.03 rad; with `turn_clearance_m` 4.5 cm the palm target climbs at
+    the palm's speed (2.4 mm) toward 0.1 + 0.045 + 0.0125 m (the palm's half-thickness), and
+    stops there; with no clearance the turn leaves the palm where it was."""
+    corners = np.array([(x, y, z) for x in (-0.03, 0.03) for y in (-0.03, 0.03)
+                        for z in (0.0, 0.1)])
+    box_state = np.zeros(13)
+    box_state[0] = 1.0  # upright, its frame at the table's surface
+    c = config.controller
+    c.turn_clearance_m = 0.045
+    laws = actions.make_action_laws(c, corners, np.array([0.0, 0.0, 0.05]))
+    q_d = np.zeros(24)
+    q_d[2] = 0.14  # the palm 2.75 cm above the box's top
+    q = laws["turn_cw"](q_d, np.zeros(48), lambda: box_state, 0.02)
+    assert q[3] == pytest.approx(-1.5 * 0.02)
+    assert q[2] == pytest.approx(0.14 + c.palm_speed_m_per_s * 0.02)
+    safe = 0.1 + 0.045 + hand.PALM_HALF_THICKNESS_M
+    q_d[2] = safe - 0.001  # a millimetre short: it climbs that millimetre, not the whole step
+    assert laws["turn_ccw"](q_d, np.zeros(48), lambda: box_state, 0.02)[2] == pytest.approx(safe)
+    q_d[2] = 0.2  # above it: the turn does not lower the palm
+    assert laws["turn_ccw"](q_d, np.zeros(48), lambda: box_state, 0.02)[2] == 0.2
+    c.turn_clearance_m = 0.0
+    q_d[2] = 0.14
+    plain = actions.make_action_laws(c, corners, np.zeros(3))["turn_cw"]
+    assert np.array_equal(np.delete(plain(q_d, np.zeros(48), lambda: box_state, 0.02), 3),
+                          np.delete(q_d, 3))
+
+
 def test_a_basis_action_steps_the_command_and_bounds_the_palms_lead(config):
     """`lift` at 0.12 m/s for one 20 ms period raises the palm target 2.4 mm; a target that
     would run more than the lead limit ahead of the measured palm is held back to it."""
