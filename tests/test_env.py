@@ -110,9 +110,7 @@ def test_a_sliding_object_is_lost_only_away_from_its_place():
     # The palm 30 cm up, out of the way: the box starts 8 cm from its place and is carried
     # 16 cm, 8 cm past it, then slides to rest. Measured from where it started it would be
     # "knocked away" at 10 cm, before the hand could reach it; from its place it never is.
-    config = load_config()
-    config.evaluation.palm_start_from_top_m = [0.0, 0.0, 0.30]
-    moving = GraspEnv(config, condition="moving")
+    moving = GraspEnv(load_config(), condition="moving")
     draw = TrialDraw(palm_offset_m=(0.0, 0.0, 0.30), yaw_rad=0.0, direction_rad=0.5,
                      speed_m_per_s=0.3)
     moving.reset(seed=0, options={"draw": draw})

@@ -335,7 +335,7 @@ def test_a_share_of_drawn_episodes_starts_moving_spread_evenly():
     assert sum(episode_condition(0.3, k) == "moving" for k in range(100)) == 30
 
 
-def test_a_moving_episode_starts_sliding_and_runs_past_where_it_started(tmp_path):
+def test_a_moving_episode_starts_sliding_and_runs_past_where_it_started():
     # Every drawn episode moving; the palm 30 cm up, out of the way: the box starts 8 cm from
     # its place, sliding toward it at the drawn speed, and is carried past it. It is not lost
     # 10 cm from where it started (the drive takes it 16 cm), only 10 cm from its place.
