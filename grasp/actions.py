@@ -121,20 +121,26 @@ def palm_move_law(direction_H, speed_m_per_s):
     return law
 
 
-def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, clearance_m=0.0, climb_m_per_s=0.0):
-    """Turns the wrist target; with a `clearance_m`, the palm's target also climbs until the
-    palm's face is that far above the object's top (its collision corners `corners_B`)."""
+def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, p_BoBcm_B=None, clearance_m=0.0,
+                   climb_m_per_s=0.0):
+    """Turns the wrist target; with a `clearance_m`, while the object's centre of mass lies
+    beside the palm (outside its face, where the open thumb sweeps), the palm's target also
+    climbs until the palm's face is that far above the object's top (its collision corners
+    `corners_B`). An object under the palm is turned over as before."""
     corners_B = None if corners_B is None else np.asarray(corners_B)
+    p_BoBcm_B = np.zeros(3) if p_BoBcm_B is None else np.asarray(p_BoBcm_B, dtype=float)
 
     def law(q_d, hand_state, object_state, dt):
         q = q_d.copy()
         q[WRIST] += sign * speed_rad_per_s * dt
         if clearance_m > 0:
             x = object_state()
-            R_WO = object_motion(x, np.zeros(3))[0]
-            top_z = (corners_B @ R_WO.matrix().T + x[4:7])[:, 2].max()
-            safe_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
-            q[PALM_Z] = min(max(q_d[PALM_Z], safe_z), q_d[PALM_Z] + climb_m_per_s * dt)
+            R_WO, p_WOcm, _ = object_motion(x, p_BoBcm_B)
+            p_PO = hand.palm_pose(hand_state[:4]).inverse().multiply(p_WOcm)
+            if np.abs(p_PO[:2]).max() > hand.PALM_HALF_SIDE_M:
+                top_z = (corners_B @ R_WO.matrix().T + x[4:7])[:, 2].max()
+                safe_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
+                q[PALM_Z] = min(max(q_d[PALM_Z], safe_z), q_d[PALM_Z] + climb_m_per_s * dt)
         return q
     return law
 
@@ -200,7 +206,7 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():
-        laws[name] = wrist_turn_law(sign, c.wrist_speed_rad_per_s, corners_B,
+        laws[name] = wrist_turn_law(sign, c.wrist_speed_rad_per_s, corners_B, p_BoBcm_B,
                                     c.turn_clearance_m, c.palm_speed_m_per_s)
     assert tuple(laws) == ACTION_NAMES
     return laws

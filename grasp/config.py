@@ -85,9 +85,10 @@ class ControllerConfig:
     approach_safe_height_m: float = 0.03
     # The approach's own speed (the learner alone's: `demo.alone_approach_speed_m_per_s`).
     approach_speed_m_per_s: float = 0.12
-    # While the wrist turns, the palm climbs (at palm_speed_m_per_s) until its face is this far
-    # above the object's top, so that the open thumb, hanging 3 cm below it, does not sweep an
-    # object that lies beside the palm (0: the turn never moves the palm).
+    # While the wrist turns with the object's centre of mass beside the palm (outside its
+    # face), the palm climbs (at palm_speed_m_per_s) until its face is this far above the
+    # object's top, so that the open thumb, hanging 3 cm below it, does not sweep the object
+    # (0: the turn never moves the palm).
     turn_clearance_m: float = 0.0
     # An object that reaches less than this from its centre of mass along both of the palm's
     # axes (a pen standing: e_PO_x, e_PO_y) is brought under the pinch point, between the

@@ -20,6 +20,7 @@ FINGER_SEGMENTS = tuple(f"{d}_{k}" for d in DIGITS for k in (1, 2, 3))
 HAND_BODIES = ("palm",) + FINGER_SEGMENTS
 
 PALM_HALF_THICKNESS_M = 0.0125
+PALM_HALF_SIDE_M = 0.045  # the palm's face is 9 cm square (models/hand.sdf)
 # The grasp centre lies 3 cm out of the palm's face; where along the face is
 # `controller.grasp_centre_m` (x, y in P). With the centre 1.5 cm out (the first choice) the
 # fingertips met a box's far face and swept it toward the wrist, out of reach of the thumb.

@@ -176,15 +176,17 @@ def test_action_input_must_name_a_basis_action(config):
         actions.action_index("wiggle")
 
 
-def test_a_turn_climbs_to_its_clearance_above_the_object_and_no_further(config):
-    """A 10 cm box on the table (its top at 0.1 m), turned at 1.5 rad/s for one 20 ms period:
-    the wrist target turns 0.03 rad; with `turn_clearance_m` 4.5 cm the palm target climbs at
-    the palm's speed (2.4 mm) toward 0.1 + 0.045 + 0.0125 m (the palm's half-thickness), and
-    stops there; with no clearance the turn leaves the palm where it was."""
+def test_a_turn_climbs_to_its_clearance_above_an_object_beside_the_palm(config):
+    """A 10 cm box on the table (its top at 0.1 m) 10 cm beside the palm's centre, beyond the
+    palm's 4.5 cm half-side, turned at 1.5 rad/s for one 20 ms period: the wrist target turns
+    0.03 rad; with `turn_clearance_m` 4.5 cm the palm target climbs at the palm's speed (2.4 mm)
+    toward 0.1 + 0.045 + 0.0125 m (the palm's half-thickness), and stops there. Under the
+    palm, or with no clearance, the turn leaves the palm where it was."""
     corners = np.array([(x, y, z) for x in (-0.03, 0.03) for y in (-0.03, 0.03)
                         for z in (0.0, 0.1)])
     box_state = np.zeros(13)
     box_state[0] = 1.0  # upright, its frame at the table's surface
+    box_state[4] = 0.10  # 10 cm along x from the palm, which the measured state puts at 0
     c = config.controller
     c.turn_clearance_m = 0.045
     laws = actions.make_action_laws(c, corners, np.array([0.0, 0.0, 0.05]))
@@ -198,8 +200,11 @@ def test_a_turn_climbs_to_its_clearance_above_the_object_and_no_further(config):
     assert laws["turn_ccw"](q_d, np.zeros(48), lambda: box_state, 0.02)[2] == pytest.approx(safe)
     q_d[2] = 0.2  # above it: the turn does not lower the palm
     assert laws["turn_ccw"](q_d, np.zeros(48), lambda: box_state, 0.02)[2] == 0.2
-    c.turn_clearance_m = 0.0
     q_d[2] = 0.14
+    under = box_state.copy()
+    under[4] = 0.04  # its centre of mass within the palm's face
+    assert laws["turn_cw"](q_d, np.zeros(48), lambda: under, 0.02)[2] == 0.14
+    c.turn_clearance_m = 0.0
     plain = actions.make_action_laws(c, corners, np.zeros(3))["turn_cw"]
     assert np.array_equal(np.delete(plain(q_d, np.zeros(48), lambda: box_state, 0.02), 3),
                           np.delete(q_d, 3))
