@@ -121,6 +121,14 @@ def palm_move_law(direction_H, speed_m_per_s):
     return law
 
 
+def _object_in_world(object_state, corners_B, p_BoBcm_B):
+    """(corners_W, p_WOcm): the object's collision corners and centre of mass in the world,
+    from `object_state()` (its q, v as the plant gives them)."""
+    x = object_state()
+    R_WO, p_WOcm, _ = object_motion(x, p_BoBcm_B)
+    return corners_B @ R_WO.matrix().T + x[4:7], p_WOcm
+
+
 def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, p_BoBcm_B=None, clearance_m=0.0,
                    climb_m_per_s=0.0):
     """Turns the wrist target; with a `clearance_m`, while the object's centre of mass lies
@@ -134,11 +142,10 @@ def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, p_BoBcm_B=None, cleara
         q = q_d.copy()
         q[WRIST] += sign * speed_rad_per_s * dt
         if clearance_m > 0:
-            x = object_state()
-            R_WO, p_WOcm, _ = object_motion(x, p_BoBcm_B)
+            corners_W, p_WOcm = _object_in_world(object_state, corners_B, p_BoBcm_B)
             p_PO = hand.palm_pose(hand_state[:4]).inverse().multiply(p_WOcm)
             if np.abs(p_PO[:2]).max() > hand.PALM_HALF_SIDE_M:
-                top_z = (corners_B @ R_WO.matrix().T + x[4:7])[:, 2].max()
+                top_z = corners_W[:, 2].max()
                 safe_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
                 q[PALM_Z] = min(max(q_d[PALM_Z], safe_z), q_d[PALM_Z] + climb_m_per_s * dt)
         return q
@@ -160,9 +167,7 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     p_PN = p_PG if p_PN is None else np.asarray(p_PN, dtype=float)
 
     def law(q_d, hand_state, object_state, dt):
-        x = object_state()
-        R_WO, p_WOcm, _ = object_motion(x, p_BoBcm_B)
-        corners_W = corners_B @ R_WO.matrix().T + x[4:7]
+        corners_W, p_WOcm = _object_in_world(object_state, corners_B, p_BoBcm_B)
         centre_xy = p_WOcm[:2]
         top_z = corners_W[:, 2].max()
         X_WP = hand.palm_pose(q_d[:4])

@@ -8,6 +8,8 @@ and the palm carriage at (x, y, z), X_WP = [Rz(ψ) Rx(π), (x, y, z)]: the palm 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
+from grasp.model_generator import PALM_SIZE_M
+
 DIGITS = ("thumb", "index", "middle", "ring", "little")
 FINGERS = DIGITS[1:]
 PALM_JOINTS = ("palm_x", "palm_y", "palm_z", "wrist_yaw")
@@ -19,8 +21,8 @@ HAND_JOINTS = PALM_JOINTS + DIGIT_JOINTS
 FINGER_SEGMENTS = tuple(f"{d}_{k}" for d in DIGITS for k in (1, 2, 3))
 HAND_BODIES = ("palm",) + FINGER_SEGMENTS
 
-PALM_HALF_THICKNESS_M = 0.0125
-PALM_HALF_SIDE_M = 0.045  # the palm's face is 9 cm square (models/hand.sdf)
+PALM_HALF_THICKNESS_M = PALM_SIZE_M[2] / 2
+PALM_HALF_SIDE_M = PALM_SIZE_M[0] / 2  # the palm's face is square
 # The grasp centre lies 3 cm out of the palm's face; where along the face is
 # `controller.grasp_centre_m` (x, y in P). With the centre 1.5 cm out (the first choice) the
 # fingertips met a box's far face and swept it toward the wrist, out of reach of the thumb.
