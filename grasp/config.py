@@ -89,7 +89,7 @@ class ControllerConfig:
     # face), the palm climbs (at palm_speed_m_per_s) until its face is this far above the
     # object's top, so that the open thumb, hanging 3 cm below it, does not sweep the object
     # (0: the turn never moves the palm).
-    turn_clearance_m: float = 0.0
+    turn_clearance_m: float = 0.045
     # An object that reaches less than this from its centre of mass along both of the palm's
     # axes (a pen standing: e_PO_x, e_PO_y) is brought under the pinch point, between the
     # thumb's and the index's tips, rather than the grasp centre (0: never).

@@ -17,7 +17,7 @@ controller:
   approach_clearance_m: 0.004
   approach_align_tolerance_m: 0.01
   approach_safe_height_m: 0.03
-  turn_clearance_m: 0.0  # 0.045: a turn beside an object climbs that far above its top (README)
+  turn_clearance_m: 0.045  # a turn beside an object climbs that far above its top (README)
   approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
   narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
