@@ -24,7 +24,7 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from grasp import hand
-from grasp.state import FREE_BODY_STATE_SIZE, object_motion, object_reach
+from grasp.state import FREE_BODY_STATE_SIZE, least_width_axes, object_motion, object_reach
 
 N_ACTUATORS = len(hand.HAND_JOINTS)
 PALM = slice(0, 3)
@@ -152,11 +152,39 @@ def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, p_BoBcm_B=None, cleara
     return law
 
 
+# A thin object lying across the fingers (a rod) is pinched while its long axis lies within
+# this of the palm's y axis: the turn strategies stop within 0.2 rad of it.
+THIN_ACROSS_RAD = 0.35
+
+
+def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> bool:
+    """Whether the approach brings the object under the pinch point: it reaches less than
+    `narrow_reach_m` from its centre of mass along both of the palm's axes (e_PO_x and e_PO_y:
+    a pen standing), or, if `across`, its footprint (the collision corners `corners_W` seen
+    from above) reaches less than that across its least width, with its long axis across the
+    fingers, along the palm's y (a rod lying: the pinch opposes thumb and index along x)."""
+    corners_W = np.asarray(corners_W)
+    if (object_reach(R_WP.inverse(), corners_W, p_WOcm) < narrow_reach_m).all():
+        return True
+    if not across:
+        return False
+    xy = corners_W[:, :2] - p_WOcm[:2]
+    axes = least_width_axes(xy)
+    if axes is None or np.abs(xy @ axes[1]).max() >= narrow_reach_m:
+        return False
+    u = axes[0]
+    y_P = R_WP.matrix()[:2, 1]
+    return abs(u @ y_P) / np.linalg.norm(y_P) >= math.cos(THIN_ACROSS_RAD)
+
+
 def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
-                 speed_m_per_s, narrow_reach_m=0.0, p_PN=None):
+                 speed_m_per_s, narrow_reach_m=0.0, p_PN=None, low_pinch_depth_m=0.0):
     """Brings the grasp centre over the object's centre of mass and the palm face onto its top;
-    for an object narrower than `narrow_reach_m` along both of the palm's axes (e_PO_x and
-    e_PO_y under it), the pinch point `p_PN` (in P) in place of the grasp centre.
+    for a narrow object (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the
+    grasp centre. With a `low_pinch_depth_m`, a thin object lying across the fingers goes
+    under the pinch point too, and the palm stops no lower than that above its centre of mass,
+    so that a low one (a rod lying) is pinched across its middle rather than the fingertips
+    meeting the table (0: neither).
 
     While the grasp centre is more than `align_tolerance_m` away horizontally, the palm does not
     descend (and climbs to `safe_height_m` above the landing height), so an approach from beside
@@ -171,10 +199,12 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
         centre_xy = p_WOcm[:2]
         top_z = corners_W[:, 2].max()
         X_WP = hand.palm_pose(q_d[:4])
-        narrow = (object_reach(X_WP.rotation().inverse(), corners_W, p_WOcm)
-                  < narrow_reach_m).all()
-        p_WG = X_WP.multiply(p_PN if narrow else p_PG)
         landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
+        narrow = under_the_pinch(X_WP.rotation(), corners_W, p_WOcm, narrow_reach_m,
+                                 across=low_pinch_depth_m > 0)
+        if narrow:
+            landing_z = max(landing_z, p_WOcm[2] + low_pinch_depth_m)
+        p_WG = X_WP.multiply(p_PN if narrow else p_PG)
         goal = q_d[PALM].copy()
         goal[:2] += centre_xy - p_WG[:2]
         if np.linalg.norm(goal[:2] - q_d[:2]) > align_tolerance_m:
@@ -207,7 +237,8 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B):
                                     c.approach_clearance_m, c.approach_align_tolerance_m,
                                     c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,
-                                    np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]))
+                                    np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]),
+                                    c.low_pinch_depth_m)
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():

@@ -94,6 +94,11 @@ class ControllerConfig:
     # axes (a pen standing: e_PO_x, e_PO_y) is brought under the pinch point, between the
     # thumb's and the index's tips, rather than the grasp centre (0: never).
     narrow_reach_m: float = 0.018
+    # A thin object lying across the fingers (reaching less than narrow_reach_m across its
+    # footprint's long axis, that axis along the palm's y: a rod) is brought under the pinch
+    # point too, the palm stopping this far above its centre of mass rather than on its top,
+    # where the fingertips met the table (0: neither; README, "Basis actions").
+    low_pinch_depth_m: float = 0.05
     # Where the thumb's and the index's distal segments come closest in the pinch posture, in
     # the palm frame (x toward the finger roots, y toward the little finger; a test checks it
     # against the hand's kinematics): a narrow upright is brought under it. Under the grasp
@@ -438,6 +443,9 @@ def validate(config: GraspConfig) -> GraspConfig:
     if not (math.isfinite(c.narrow_reach_m) and c.narrow_reach_m >= 0):
         raise ConfigError(f"controller.narrow_reach_m must be a number >= 0 (0: never), got "
                           f"{c.narrow_reach_m}")
+    if not (math.isfinite(c.low_pinch_depth_m) and c.low_pinch_depth_m >= 0):
+        raise ConfigError(f"controller.low_pinch_depth_m must be a number >= 0 (0: never), got "
+                          f"{c.low_pinch_depth_m}")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):

@@ -321,6 +321,9 @@ POLICY_SETTINGS = (
                   "reads a symmetric object's turn with scene.symmetric_half_turn"),
     PolicySetting("controller.turn_clearance_m",
                   "turns its wrist with the palm climbing to controller.turn_clearance_m =", "m"),
+    PolicySetting("controller.low_pinch_depth_m",
+                  "pinches a rod lying across the fingers with controller.low_pinch_depth_m =",
+                  "m"),
 )
 
 
@@ -338,9 +341,11 @@ def _trained_settings(config_yaml):
 
     # A file written before an option was trained as the code before it acted: reading every
     # object's turn in its own frame (a ratio of 0) and over the whole circle, the grasp
-    # centre under the finger roots, the wrist turned without the palm climbing.
+    # centre under the finger roots, the wrist turned without the palm climbing, a rod lying
+    # under the grasp centre.
     before = GraspConfig()
     before.controller.turn_clearance_m = 0.0
+    before.controller.low_pinch_depth_m = 0.0
     before.scene.elongated_ratio = 0.0
     before.scene.elongated_half_turn = False
     before.scene.symmetric_half_turn = False

@@ -77,28 +77,39 @@ def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:
 _AXIS_SNAP_RAD = math.radians(1.0)
 
 
-def long_axis_angle(points, elongated_ratio):
-    """The angle (rad) from the x axis to the long axis of the footprint of `points` (their
-    projection on the xy plane of the frame they are given in), for a footprint at least
-    `elongated_ratio` times as long as its least width; None for a shorter one, and for a
-    ratio of 0 (never). The least width of a convex polygon lies across one of its edges:
-    that edge is the long axis."""
-    if not elongated_ratio:
-        return None
-    xy = np.asarray(points, dtype=float)[:, :2]
+def least_width_axes(xy):
+    """(u, n, width) of a footprint (2-D points): unit vectors along and across its least
+    width, and that width; None for a footprint that is a line or a point. The least width of
+    a convex polygon lies across one of its edges: that edge's direction is u."""
+    xy = np.asarray(xy, dtype=float)
     try:
         vertices = xy[ConvexHull(xy).vertices]
     except QhullError:
-        return None  # the footprint is a line or a point: no width to compare
+        return None
     edges = np.roll(vertices, -1, axis=0) - vertices
     lengths = np.linalg.norm(edges, axis=1)
     directions = edges[lengths > 0] / lengths[lengths > 0, None]
     normals = np.stack([-directions[:, 1], directions[:, 0]], axis=1)
     widths = np.ptp(vertices @ normals.T, axis=0)
     k = int(np.argmin(widths))
-    if np.ptp(vertices @ directions[k]) < elongated_ratio * widths[k]:
+    return directions[k], normals[k], float(widths[k])
+
+
+def long_axis_angle(points, elongated_ratio):
+    """The angle (rad) from the x axis to the long axis of the footprint of `points` (their
+    projection on the xy plane of the frame they are given in), for a footprint at least
+    `elongated_ratio` times as long as its least width; None for a shorter one, and for a
+    ratio of 0 (never). The long axis runs across the least width (`least_width_axes`)."""
+    if not elongated_ratio:
         return None
-    return math.atan2(directions[k, 1], directions[k, 0])
+    xy = np.asarray(points, dtype=float)[:, :2]
+    axes = least_width_axes(xy)
+    if axes is None:
+        return None  # the footprint is a line or a point: no width to compare
+    u, _, width = axes
+    if np.ptp(xy @ u) < elongated_ratio * width:
+        return None
+    return math.atan2(u[1], u[0])
 
 
 def shape_turn(points, elongated_ratio) -> float:

@@ -109,10 +109,15 @@ def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch
                                atol=0.002)
 
 
-@pytest.mark.parametrize("name, narrow", [("thin_cylinder", True), ("box", False)])
-def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, narrow):
+@pytest.mark.parametrize("name, yaw, narrow", [("thin_cylinder", 0.0, True), ("box", 0.0, False),
+                                               ("rod", np.pi / 2, True), ("rod", 0.0, False)])
+def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, yaw, narrow):
     # The 2.4 cm cylinder reaches 1.2-1.7 cm from its axis along the palm's axes, under the
-    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more.
+    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more. The 2 cm rod lying across the
+    # fingers (turned a quarter turn: its long axis along the palm's y) reaches 1 cm across
+    # them, and the palm is held up controller.low_pinch_depth_m (5 cm) above its centre of
+    # mass, where on its top the fingertips met the table; lying along the fingers it is
+    # brought under the grasp centre as the box is; without the option (0), as before.
     from grasp.objects import resolve_object
 
     def landed(config):
@@ -124,15 +129,48 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, nar
         return grasp.diagram.GetOutputPort("state").Eval(context)
 
     config.scene.object = name
+    config.scene.object_yaw_rad = yaw
     config.scene.palm_start_xyz_m = [0.0, 0.0, 0.3]
     state = landed(config)
     under = config.controller.pinch_point_m if narrow else config.controller.grasp_centre_m
     np.testing.assert_allclose(state[:2], under, atol=0.003)
     gap = state[STATE_NAMES.index("gap_PO_z")]
-    assert gap == pytest.approx(hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m,
-                                abs=0.003)
+    on_top = hand.PALM_HALF_THICKNESS_M + config.controller.approach_clearance_m
+    if name == "rod" and narrow:
+        # The rod's centre of mass 1 cm under its top (gap_PO_z: from the palm's centre).
+        assert state[2] == pytest.approx(config.controller.low_pinch_depth_m, abs=0.003)
+        assert gap == pytest.approx(config.controller.low_pinch_depth_m - 0.01, abs=0.003)
+        config.controller.low_pinch_depth_m = 0.0
+        state = landed(config)
+        np.testing.assert_allclose(state[:2], config.controller.grasp_centre_m, atol=0.003)
+        assert state[STATE_NAMES.index("gap_PO_z")] == pytest.approx(on_top, abs=0.003)
+    else:
+        assert gap == pytest.approx(on_top, abs=0.003)
     config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object
     np.testing.assert_allclose(landed(config)[:2], config.controller.grasp_centre_m, atol=0.003)
+
+
+def test_an_object_goes_under_the_pinch_if_thin_across_its_least_width_and_the_fingers():
+    # Footprints worked by hand, seen from a palm at wrist 0 (its y axis along -y of the
+    # world), narrow_reach_m 1.8 cm: a 25 x 2 cm rod reaches 1 cm across its long axis; a
+    # 2.4 cm square at most 1.2 (|cos| + |sin|) <= 1.7 cm along the palm's axes.
+    R_WP = hand.palm_pose([0.0, 0.0, 0.3, 0.0]).rotation()
+    com = np.zeros(3)
+
+    def under(length, width, angle, across=True):
+        return actions.under_the_pinch(R_WP, _rectangle(length, width, angle), com, 0.018, across)
+
+    assert under(0.25, 0.02, np.pi / 2)  # across the fingers
+    assert under(0.25, 0.02, np.pi / 2 + 0.3)  # 0.3 rad off: within THIN_ACROSS_RAD, 0.35
+    assert not under(0.25, 0.02, np.pi / 2 + 0.4)
+    assert not under(0.25, 0.02, 0.0)  # along the fingers
+    assert not under(0.25, 0.04, np.pi / 2)  # 2 cm across: not under 1.8
+    for angle in (0.0, 0.7, 2.0):  # a 2.4 cm square, a pen standing: any way round
+        assert under(0.024, 0.024, angle)
+    assert not under(0.04, 0.04, 0.0)
+    assert not under(0.25, 0.02, np.pi / 2, across=False)  # without the low pinch: as before
+    assert under(0.024, 0.024, 0.7, across=False)
+    assert not actions.under_the_pinch(R_WP, _rectangle(0.25, 0.02, np.pi / 2), com, 0.0)
 
 
 def _palm_above_landing_after_approach(config, seconds):
@@ -307,15 +345,25 @@ def test_the_palm_frame_formula_is_the_model_at_any_wrist_angle(config, wrist):
 
 def test_the_fingertip_pinch_config_carries_the_shipped_rules_but_its_landing_window():
     # tip_pinch.yaml repeats the rules list (a YAML list replaces the default's): it must stay
-    # the shipped one, the narrow upright's landing window moved with its pinch point.
+    # the shipped one, the windows at the pinch point (the narrow upright's and the rod's
+    # landing, ± 1 cm, and the rod's pinch kept, ± 1.5 cm) moved with its pinch point.
     from grasp.config import CONFIG_DIR, load_config
 
-    shipped = load_config().learner.strategies
+    config = load_config()
+    shipped = config.learner.strategies
     tip = load_config(CONFIG_DIR / "tip_pinch.yaml")
-    moved = [rule for rule, ours in zip(tip.learner.strategies, shipped) if rule != ours]
-    assert len(tip.learner.strategies) == len(shipped) and len(moved) == 1
-    x = tip.controller.pinch_point_m[0]
-    assert f"p_PO_x > {x - 0.01:.3f} and p_PO_x < {x + 0.01:.3f}" in moved[0].where
+    pairs = list(zip(tip.learner.strategies, shipped))
+    assert len(tip.learner.strategies) == len(shipped)
+
+    def window(x, half):
+        return f"p_PO_x > {x - half:.3f} and p_PO_x < {x + half:.3f}"
+
+    x, ours = tip.controller.pinch_point_m[0], config.controller.pinch_point_m[0]
+    moved = [(rule, shipped_rule) for rule, shipped_rule in pairs if rule != shipped_rule]
+    assert len(moved) == 3
+    for rule, shipped_rule in moved:
+        half = 0.01 if window(ours, 0.01) in shipped_rule.where else 0.015
+        assert rule.where == shipped_rule.where.replace(window(ours, half), window(x, half))
 
 
 def _rectangle(length, width, angle=0.0):

@@ -181,6 +181,7 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("scene: {elongated_ratio: .inf}\n", "scene.elongated_ratio must be 0 (never) or a number >= 1"),
     ("controller: {pinch_point_m: [0.03]}\n", "controller.pinch_point_m must be two finite numbers"),
     ("controller: {turn_clearance_m: -0.01}\n", "controller.turn_clearance_m must be a number >= 0"),
+    ("controller: {low_pinch_depth_m: -0.01}\n", "controller.low_pinch_depth_m must be a number >= 0"),
     ("controller: {grasp_centre_m: [0.06, 0.0, 0.03]}\n",
      "controller.grasp_centre_m must be two finite numbers"),
     # The validation set is never the test's draws.

@@ -482,13 +482,16 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     from grasp.state import STATE_NAMES, STATE_SIZE
 
     config = load_config()
-    readings, halves, centres, climbs = [], [], [], []
+    # The evaluation's config says: turns with the palm still, no low pinch.
+    config.controller.turn_clearance_m = config.controller.low_pinch_depth_m = 0.0
+    readings, halves, centres, climbs, pinches = [], [], [], [], []
     for text in (None, "framed", "before"):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
         trained = load_config()
         trained.scene.elongated_ratio = 0.0 if text == "framed" else 2.0
         trained.controller.grasp_centre_m = [0.07, 0.01] if text == "framed" else [0.06, 0.0]
         trained.controller.turn_clearance_m = 0.045
+        trained.controller.low_pinch_depth_m = 0.05
         if text is not None:
             q.metadata["config_yaml"] = config_to_yaml(trained)
         if text == "before":
@@ -496,16 +499,18 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
             q.metadata["config_yaml"] = "\n".join(
                 line for line in lines if "elongated_ratio" not in line
                 and "half_turn" not in line and "grasp_centre_m" not in line
-                and "turn_clearance_m" not in line)
+                and "turn_clearance_m" not in line and "low_pinch_depth_m" not in line)
         acting = config_for_policy(config, GreedyPolicy(q))
         readings.append(acting.scene.elongated_ratio)
         halves.append((acting.scene.elongated_half_turn, acting.scene.symmetric_half_turn))
         centres.append(acting.controller.grasp_centre_m)
         climbs.append(acting.controller.turn_clearance_m)
+        pinches.append(acting.controller.low_pinch_depth_m)
     assert readings == [2.0, 0.0, 0.0]
-    # Its turns climb as they were trained to, whatever the evaluation's config says; a file
-    # from before the option turned with the palm still.
+    # Its turns climb, and it pinches a rod lying, as it was trained to, whatever the
+    # evaluation's config says; a file from before the options did neither.
     assert climbs == [0.0, 0.045, 0.0]
+    assert pinches == [0.0, 0.05, 0.0]
     # An elongated or symmetric object's turn read modulo a half turn, but by a file from
     # before the options.
     assert halves == [(True, True), (True, True), (False, False)]

@@ -294,6 +294,32 @@ def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted
     assert record["error"] is None and record["lift_success"], record
 
 
+def test_the_rules_pinch_a_rod_lying_across_the_fingers_and_it_is_lifted():
+    # The 25 x 2 x 2 cm rod lying on the table: landed on and pinched under the grasp centre,
+    # the fingertips met the table and levered the palm up (0 of 20 development trials
+    # lifted); under the pinch point, the palm 5 cm above its centre of mass, it is lifted.
+    from grasp.actions import ACTION_NAMES
+    from grasp.evaluation import make_policy
+    from grasp.state import STATE_NAMES
+
+    config = load_config()
+    config.scene.object_yaw_rad = np.pi / 2  # its long axis along the world's y, the palm's -y
+    grasp = make_grasp_diagram(config, resolve_object("rod"))
+    context = grasp.diagram.CreateDefaultContext()
+    _, p_WO, _ = object_motion(grasp.diagram.GetOutputPort("object_state").Eval(context),
+                               grasp.object_body.default_com())
+    rules = make_policy("rules").q
+    depth = config.controller.low_pinch_depth_m
+    for height, chosen in ((depth, "pinch"), (depth + 0.03, "approach")):
+        x, y = config.controller.pinch_point_m
+        grasp.set_hand_start(context, [p_WO[0] - x, p_WO[1] + y, p_WO[2] + height], 0.0, "open")
+        state = grasp.diagram.GetOutputPort("state").Eval(context)
+        np.testing.assert_allclose(state[:3], [x, y, height], atol=1e-6)
+        assert ACTION_NAMES[rules.greedy(state)] == chosen, height
+    record = rules_trial(config, grasp)
+    assert record["error"] is None and record["lift_success"], record
+
+
 # A marker as a user writes it: 1.6 cm across, 13 cm tall, 20 g, no drake: tags.
 MARKER_SDF = user_sdf(cylinder(0.008, 0.13), mass=0.02, inertia=(2.85e-5, 2.85e-5, 6.4e-7))
 

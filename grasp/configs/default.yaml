@@ -20,6 +20,7 @@ controller:
   turn_clearance_m: 0.045  # a turn beside an object climbs that far above its top (README)
   approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
   narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
+  low_pinch_depth_m: 0.05  # a rod lying across the fingers: under it too, the palm this far above
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
@@ -144,6 +145,10 @@ learner:
     # cylinder) is brought under the pinch point and pinched there, whatever its height.
     - {where: "gap_PO_z < 0.02 and e_PO_x < 0.018 and e_PO_y < 0.018 and abs(v_PO_z) < 0.01 and p_PO_x > 0.025 and p_PO_x < 0.045 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and e_PO_x < 0.018 and e_PO_y < 0.018", prefer: pinch, by: 80.0}
+    # A thin object lying across the fingers (a rod) is brought under the pinch point too, the
+    # palm held up 5 cm above its centre of mass (controller.low_pinch_depth_m), and pinched.
+    - {where: "p_PO_z < 0.06 and abs(v_PO_z) < 0.01 and p_PO_x > 0.025 and p_PO_x < 0.045 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    - {where: "q_index_2 >= 0.2 and p_PO_z < 0.08 and p_PO_x > 0.020 and p_PO_x < 0.050 and p_PO_y > -0.052 and p_PO_y < -0.022", prefer: pinch, by: 80.0}
   # Departures from the paper's learner, each an option (grasp/configs/paper.yaml turns them
   # all off), chosen by measurement: README, "What learning buys".
   episodes: 300

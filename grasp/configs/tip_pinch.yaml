@@ -29,7 +29,8 @@ controller:
       little_flex2: 1.6
       little_flex3: 1.2
 learner:
-  # The shipped rules, the narrow upright's landing window moved with the pinch point.
+  # The shipped rules, the windows at the pinch point moved with it (the low pinch's depth,
+  # controller.low_pinch_depth_m, was measured with the shipped pinch only).
   strategies:
     - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 30.0}
     - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 30.0}
@@ -40,3 +41,5 @@ learner:
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045", prefer: pinch, by: 80.0}
     - {where: "gap_PO_z < 0.02 and e_PO_x < 0.018 and e_PO_y < 0.018 and abs(v_PO_z) < 0.01 and p_PO_x > 0.009 and p_PO_x < 0.029 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and e_PO_x < 0.018 and e_PO_y < 0.018", prefer: pinch, by: 80.0}
+    - {where: "p_PO_z < 0.06 and abs(v_PO_z) < 0.01 and p_PO_x > 0.009 and p_PO_x < 0.029 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    - {where: "q_index_2 >= 0.2 and p_PO_z < 0.08 and p_PO_x > 0.004 and p_PO_x < 0.034 and p_PO_y > -0.052 and p_PO_y < -0.022", prefer: pinch, by: 80.0}
