@@ -300,7 +300,6 @@ def test_the_rules_pinch_a_rod_lying_across_the_fingers_and_it_is_lifted():
     # lifted); under the pinch point, the palm 5 cm above its centre of mass, it is lifted.
     from grasp.actions import ACTION_NAMES
     from grasp.evaluation import make_policy
-    from grasp.state import STATE_NAMES
 
     config = load_config()
     config.scene.object_yaw_rad = np.pi / 2  # its long axis along the world's y, the palm's -y
