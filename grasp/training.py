@@ -183,7 +183,8 @@ class TrainingWorld:
         learner.reseed(seed)
         learner.decisions = []
         drawn = index if config.learner.start_draws and training else None
-        condition = "static" if drawn is None else self.episode_draw(drawn)[1]
+        condition = "static" if drawn is None else episode_condition(
+            config.learner.moving_share, drawn)
         loop = DecisionLoop(self.grasp, self.simulator)
         loop.begin(self.start_context(self.grasp, start_index, drawn), self.start_drive(drawn))
         context = loop.context
