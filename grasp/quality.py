@@ -13,12 +13,17 @@ How it is fast and still exact. The full hull of 80–160 points in 6-D has thou
 `support_epsilon` grows an inner hull Q from a few support points, the way EPA does: Q's facet
 nearest the origin has normal u and offset b; if no wrench reaches beyond b along u (the
 support function h(u) = max_i w_i·u equals b), that plane also supports the whole hull P, and
-since the ball of radius b fits in Q ⊂ P, epsilon is exactly b. Otherwise the support points of
-the nearest facets are added to Q and the step repeats. Q ends up with a small fraction of P's
-vertices and facets. Q is built with Qhull's pre-merging off ("Q0"), about twice as fast on
-these hulls as its default exact pre-merges; a round Qhull refuses that way (coplanar wrenches
-it cannot triangulate unmerged) is built again with the default merging. `hull_epsilon` is
-the plain full-hull evaluation it is tested against.
+since the ball of radius b fits in Q ⊂ P, epsilon is exactly b. Otherwise the support point
+along u joins Q and the step repeats. Q ends up with a small fraction of P's vertices.
+
+Q is grown in place (`_ExpandingHull`, beneath-beyond: the facets the new point sees go, and
+each ridge on the horizon is joined to it, its plane a combination of the two planes that met
+there), in numpy, not rebuilt by Qhull each round: Qhull's own incremental mode can exit the
+whole process (below). Before its value is used the grown Q is checked: every corner beneath
+every facet. Where rounding broke it (nearly coplanar wrenches, as on a box's flat faces in a
+few percent of grasps), the rounds are run again the old way, Qhull building each Q afresh
+with pre-merging off ("Q0"; a round Qhull refuses that way is built again with the default
+merging). `hull_epsilon` is the plain full-hull evaluation both are tested against.
 """
 
 import numpy as np
@@ -106,15 +111,24 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
     return np.vstack([wrenches, torsion]), length
 
 
+# A fixed direction to sort wrenches along: equal rows sort next to each other.
+_PROJECTION = np.random.default_rng(6).normal(size=6)
+
+
 def _usable(wrenches):
-    """Unique wrenches, or None when they cannot enclose the origin in 6-D."""
+    """Unique wrenches (equal to 12 decimals: one), or None when they cannot enclose the
+    origin in 6-D."""
     if len(wrenches) < MIN_WRENCHES:
         return None
-    unique = np.unique(np.round(wrenches, 12), axis=0)
+    rounded = np.round(wrenches, 12)
+    rounded = rounded[np.argsort(rounded @ _PROJECTION, kind="stable")]
+    repeated = np.zeros(len(rounded), dtype=bool)
+    repeated[1:] = np.all(rounded[1:] == rounded[:-1], axis=1)
+    unique = rounded[~repeated]
     if len(unique) < MIN_WRENCHES:
         return None
     scale = max(1.0, float(np.abs(unique).max()))
-    if np.linalg.matrix_rank(unique - unique.mean(axis=0), tol=1e-9 * scale) < 6:
+    if np.linalg.svd(unique - unique.mean(axis=0), compute_uv=False)[-1] <= 1e-9 * scale:
         return None  # flat: the hull has no interior
     return unique
 
@@ -143,6 +157,200 @@ def _full_hull_epsilon(points) -> float:
 # Start directions: the 6 axes and the negative diagonal, a simplex about the origin.
 _START_DIRECTIONS = np.vstack([np.eye(6), -np.ones((1, 6)) / np.sqrt(6)])
 _UNMERGED = "Qt Q0"  # triangulated output, no pre-merging
+# Tolerances relative to the largest wrench component: a new point less than _SEEN beneath a
+# facet's plane (beyond it, or on it) replaces the facet; the hull is done, and checked, within
+# _SUPPORTED (rounding over many facets built on one another stays within it).
+_SEEN, _SUPPORTED = 1e-11, 1e-10
+_LABEL_SEED = 20261223
+
+
+def _labels(count):
+    """A fixed random label per wrench: a ridge's key is the sum of its five corners' labels
+    (wrapping in int64), whatever order they come in."""
+    return np.random.default_rng(_LABEL_SEED).integers(-2**62, 2**62, size=count,
+                                                       dtype=np.int64)
+
+
+_LABELS = _labels(4096)
+_NOT_A_KEY = np.iinfo(np.int64).max
+_CHUNK = 256  # facets checked at a time: the check's arrays stay small
+
+
+class _Inconsistent(Exception):
+    """Rounding broke the expanding hull: the evaluation falls back to Qhull's rounds."""
+
+
+def _start(points):
+    """Indices of the support points along the start directions (7 or more)."""
+    picked = np.zeros(len(points), dtype=bool)
+    picked[np.argmax(points @ _START_DIRECTIONS.T, axis=0)] = True
+    if picked.sum() < MIN_WRENCHES:
+        picked[np.argmax(points @ -_START_DIRECTIONS.T, axis=0)] = True
+    return np.flatnonzero(picked)
+
+
+class _ExpandingHull:
+    """The triangulated hull of some of the wrenches, grown one wrench at a time
+    (beneath-beyond): the facets a new point sees go, and each ridge between a facet it sees
+    and one it does not (the horizon) is joined to it.
+
+    Facet i has corners `vertices[i]`, plane `planes[i]` = [n, b] (n·w = b, n the outward unit
+    normal; b = inf once the facet is gone) and `neighbours[i, s]`, the facet across the ridge
+    that leaves out corner s. A new facet's plane is found from its two parents' planes, which
+    share its ridge: their combination d_f [n_g, b_g] − d_g [n_f, b_f], with d the new point's
+    distances beyond f (seen) and g (not), passes through the ridge and the new point, and
+    has beneath it whatever lay beneath both. No linear solve, no hull rebuilt."""
+
+    def __init__(self, points, start, tol):
+        self.tol = tol
+        self.inside = points[start].mean(axis=0)
+        self.lifted = np.hstack([points, -np.ones((len(points), 1))])  # [w, −1]: plane · it
+        self.labels = _LABELS[:len(points)] if len(points) <= len(_LABELS) else \
+            _labels(len(points))
+        simplex = self._simplex(points, start) if len(start) == MIN_WRENCHES else None
+        if simplex is None:
+            hull = _inner_hull(points[start])
+            simplex = (start[hull.simplices], hull.neighbors,
+                       np.hstack([hull.equations[:, :6], -hull.equations[:, 6:]]))
+        vertices, neighbours, planes = simplex
+        self.count = len(vertices)
+        capacity = max(8192, 2 * self.count)
+        # Rows from `count` on are unused (never read): left unwritten, their pages untouched.
+        self.vertices = np.empty((capacity, 6), dtype=np.intp)
+        self.neighbours = np.empty((capacity, 6), dtype=np.intp)
+        self.planes = np.empty((capacity, 7))
+        self.vertices[:self.count], self.neighbours[:self.count] = vertices, neighbours
+        self.planes[:self.count] = planes
+
+    def _simplex(self, points, start):
+        """The 7 facets of the simplex on 7 start points (facet i leaves out point i, and its
+        neighbour across the ridge leaving out its corner j is facet j), or None if the
+        simplex is too flat to stand on."""
+        others = np.array([[j for j in range(7) if j != i] for i in range(7)])
+        corners = self.lifted[start[others]]                        # (7, 6, 7)
+        opposite = points[start]
+        try:
+            planes = self._plane_through(corners, np.zeros(7, dtype=np.intp),
+                                         inside=opposite)
+        except _Inconsistent:
+            return None
+        # Each facet must leave its opposite point clearly beneath it.
+        if not np.all(np.einsum("id,id->i", planes, self.lifted[start]) < -1e3 * self.tol):
+            return None
+        return start[others], others, planes
+
+    def nearest(self):
+        """The plane [n, b] of the facet nearest the origin."""
+        return self.planes[int(np.argmin(self.planes[:self.count, 6]))]
+
+    def _grow(self, need):
+        capacity = max(need, 2 * len(self.planes))
+        for name in ("vertices", "neighbours", "planes"):
+            array = getattr(self, name)
+            grown = np.empty((capacity,) + array.shape[1:], dtype=array.dtype)
+            grown[:self.count] = array[:self.count]
+            setattr(self, name, grown)
+
+    def add(self, j):
+        c = self.count
+        distance = self.planes[:c] @ self.lifted[j]
+        hidden = distance < -self.tol  # a point on a facet's plane replaces it too
+        seen = np.flatnonzero(~hidden)
+        around = self.neighbours[seen]
+        row, k = np.nonzero(hidden[around])
+        f, g = seen[row], around[row, k]
+        h = len(f)
+        across = np.arange(h)
+        vertices = self.vertices[f]
+        vertices[across, k] = j
+        planes = distance[f, None] * self.planes[g]
+        planes -= distance[g, None] * self.planes[f]
+        planes /= np.sqrt(np.einsum("ij,ij->i", planes[:, :6], planes[:, :6]))[:, None]
+        corners = self.lifted[vertices]
+        off = ~(np.abs(np.einsum("hkd,hd->hk", corners, planes)).max(axis=1) <= self.tol)
+        if off.any():  # (a NaN is off too)
+            # Where f and g are nearly one plane their combination is lost to rounding: the
+            # plane through the facet's own corners instead.
+            planes[off] = self._plane_through(corners[off], k[off])
+        if c + h > len(self.planes):
+            self._grow(c + h)
+        ids = c + across
+        neighbours = np.empty((h, 6), dtype=np.intp)
+        neighbours[across, k] = g
+        facing = self.neighbours[g] == f[:, None]
+        slot = np.argmax(facing, axis=1)
+        if not facing[across, slot].all():
+            raise _Inconsistent("a facet beyond the horizon does not face back")
+        self.neighbours[g, slot] = ids
+        # The new facets meet each other across the ridges through j: pair them by key.
+        labels = self.labels[vertices]
+        keys = labels.sum(axis=1)[:, None] - labels
+        keys[across, k] = _NOT_A_KEY  # the ridge on the horizon, met above
+        order = np.argsort(keys, axis=None)[:5 * h]
+        paired = keys.flat[order]
+        if h % 2 or np.any(paired[0::2] != paired[1::2]):
+            raise _Inconsistent("the new facets do not close up")
+        first, second = order[0::2], order[1::2]
+        neighbours.flat[first] = ids[second // 6]
+        neighbours.flat[second] = ids[first // 6]
+        self.planes[seen, 6] = np.inf
+        self.vertices[c:c + h], self.neighbours[c:c + h] = vertices, neighbours
+        self.planes[c:c + h] = planes
+        self.count = c + h
+
+    def _plane_through(self, corners, k, inside=None):
+        """[n, b] of the planes through each facet's corners (lifted, (h, 6, 7)), n pointing
+        away from `inside` (a point, or one per facet; by default one inside the hull)."""
+        h = len(corners)
+        new = corners[np.arange(h), k, :6]
+        edges = corners[..., :6] - new[:, None, :]
+        # Row k (corner k less itself) is replaced by a direction the outward normal has a
+        # positive part along: from the inside point to corner k.
+        edges[np.arange(h), k] = new - (self.inside if inside is None else inside)
+        rhs = np.zeros((h, 6, 1))
+        rhs[np.arange(h), k] = 1.0
+        try:
+            normals = np.linalg.solve(edges, rhs)[..., 0]
+        except np.linalg.LinAlgError:
+            raise _Inconsistent("a new facet with no volume") from None
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        planes = np.hstack([normals, np.einsum("hd,hd->h", normals, new)[:, None]])
+        if not np.abs(np.einsum("hkd,hd->hk", corners, planes)).max() <= self.tol:
+            raise _Inconsistent("a new facet with no volume")
+        return planes
+
+    def is_hull_of(self, members, tol):
+        """Whether every member lies beneath every facet's plane (within tol): the facets,
+        closed as `add` keeps them and through their own corners, are then the members'
+        hull."""
+        live = np.flatnonzero(np.isfinite(self.planes[:self.count, 6]))
+        lifted = self.lifted[members]
+        for begin in range(0, len(live), _CHUNK):
+            if not (lifted @ self.planes[live[begin:begin + _CHUNK]].T).max() <= tol:
+                return False  # (NaN fails too)
+        return True
+
+
+def _expanding_epsilon(points, start, scale):
+    """Epsilon by the expanding hull: each round adds the support point of the nearest facet,
+    until that facet's plane supports every wrench."""
+    in_hull = np.zeros(len(points), dtype=bool)
+    in_hull[start] = True
+    hull = _ExpandingHull(points, start, _SEEN * scale)
+    tol = _SUPPORTED * scale
+    for _ in range(len(points)):
+        plane = hull.nearest()
+        reach = points @ plane[:6]
+        j = int(np.argmax(reach))
+        if reach[j] <= plane[6] + tol:
+            if not hull.is_hull_of(in_hull, tol):
+                raise _Inconsistent("the facets are not the hull of their corners")
+            return float(max(plane[6], 0.0))
+        if in_hull[j]:
+            raise _Inconsistent("a corner of the hull lies beyond one of its facets")
+        hull.add(j)
+        in_hull[j] = True
+    raise _Inconsistent("every wrench added and still a wrench beyond")
 
 
 def _inner_hull(points) -> ConvexHull:
@@ -152,41 +360,49 @@ def _inner_hull(points) -> ConvexHull:
         return ConvexHull(points)  # the default options merge what Q0 could not triangulate
 
 
-def support_epsilon(wrenches, *, batch=8, tol=1e-12) -> float:
-    """Epsilon by growing an inner hull until its nearest facet supports the whole hull.
+def _rebuilt_epsilon(points, start, tol, batch=8):
+    """Epsilon by inner hulls Qhull builds afresh each round, adding the support points of
+    the `batch` nearest facets (8: fewer points join Q than with 16 and real grasps' rounds
+    ran faster; README, "Speed")."""
+    in_hull = np.zeros(len(points), dtype=bool)
+    in_hull[start] = True
+    # Each round builds Q afresh. Qhull's incremental mode (ConvexHull(incremental=True) with
+    # add_points) can meet an internal error (qh_matchdupridge) outside scipy's error guard,
+    # and Qhull then exits the whole process (status 7; a test holds such a wrench set).
+    hull = _inner_hull(points[in_hull])
+    while True:
+        equations = hull.equations
+        offsets = -equations[:, 6]
+        k = min(batch, len(offsets))
+        nearest = np.argpartition(offsets, k - 1)[:k]
+        nearest = nearest[np.argsort(offsets[nearest])]
+        # Support values along the nearest facets' normals, over all wrenches.
+        reach = points @ equations[nearest, :6].T
+        best = np.argmax(reach, axis=0)
+        beyond = reach[best, np.arange(k)] > offsets[nearest] + tol
+        new = np.unique(best[beyond])
+        new = new[~in_hull[new]]
+        if not beyond[0] or len(new) == 0:
+            # The nearest facet's plane supports the whole hull: epsilon is its offset.
+            return float(max(offsets[nearest[0]], 0.0))
+        in_hull[new] = True
+        hull = _inner_hull(points[in_hull])
 
-    Each round adds the support points of its `batch` nearest facets (8: fewer points join Q
-    than with 16 and real grasps' rounds ran faster; README, "Speed")."""
+
+def support_epsilon(wrenches) -> float:
+    """Epsilon by growing an inner hull Q until its nearest facet supports the whole hull:
+    the expanding hull, or, where rounding breaks its structure, hulls Qhull rebuilds each
+    round (and the full hull where Qhull refuses those)."""
     points = _usable(np.asarray(wrenches, dtype=float))
     if points is None:
         return 0.0
     scale = float(np.abs(points).max())
-    in_hull = np.zeros(len(points), dtype=bool)
-    in_hull[np.argmax(points @ _START_DIRECTIONS.T, axis=0)] = True
-    if in_hull.sum() < MIN_WRENCHES:
-        in_hull[np.argmax(points @ -_START_DIRECTIONS.T, axis=0)] = True
-    # Each round builds Q afresh. Qhull's incremental mode (ConvexHull(incremental=True) with
-    # add_points) can meet an internal error (qh_matchdupridge) outside scipy's error guard,
-    # and Qhull then exits the whole process (status 7; a test holds such a wrench set).
+    start = _start(points)
     try:
-        hull = _inner_hull(points[in_hull])
-        while True:
-            equations = hull.equations
-            offsets = -equations[:, 6]
-            k = min(batch, len(offsets))
-            nearest = np.argpartition(offsets, k - 1)[:k]
-            nearest = nearest[np.argsort(offsets[nearest])]
-            # Support values along the nearest facets' normals, over all wrenches.
-            reach = points @ equations[nearest, :6].T
-            best = np.argmax(reach, axis=0)
-            beyond = reach[best, np.arange(k)] > offsets[nearest] + tol * scale
-            new = np.unique(best[beyond])
-            new = new[~in_hull[new]]
-            if not beyond[0] or len(new) == 0:
-                # The nearest facet's plane supports the whole hull: epsilon is its offset.
-                return float(max(offsets[nearest[0]], 0.0))
-            in_hull[new] = True
-            hull = _inner_hull(points[in_hull])
+        try:
+            return _expanding_epsilon(points, start, scale)
+        except _Inconsistent:
+            return _rebuilt_epsilon(points, start, 1e-12 * scale)
     except QhullError:
         return _full_hull_epsilon(points)
 

@@ -163,10 +163,10 @@ def test_a_wrench_set_that_made_incremental_qhull_exit_the_process():
 
 
 def test_a_round_qhull_refuses_unmerged_is_built_with_merging(monkeypatch):
-    # The inner hulls are built without pre-merging ("Q0"), which Qhull refuses for some
-    # coplanar wrench sets (each contact's pyramid edges lie in one plane); those rounds are
-    # built again, the same points, with the default merging, and the value stays the full
-    # hull's.
+    # The fallback's inner hulls are built without pre-merging ("Q0"), which Qhull refuses
+    # for some coplanar wrench sets (each contact's pyramid edges lie in one plane); those
+    # rounds are built again, the same points, with the default merging, and the value stays
+    # the full hull's.
     import grasp.quality as quality
     from scipy.spatial import QhullError
     real_hull, refused, merged = quality.ConvexHull, [], []
@@ -185,9 +185,96 @@ def test_a_round_qhull_refuses_unmerged_is_built_with_merging(monkeypatch):
     for _ in range(20):
         points, normals, center, mu = random_contacts(rng, 10)
         wrenches, _ = primitive_wrenches(points, normals, center, mu)
+        usable = quality._usable(wrenches)
+        scale = float(np.abs(usable).max())
         with monkeypatch.context() as patch:
             patch.setattr(quality, "ConvexHull", watched_hull)
-            epsilon = ferrari_canny(points, normals, center, mu)
+            epsilon = quality._rebuilt_epsilon(usable, quality._start(usable), 1e-12 * scale)
         assert epsilon == pytest.approx(hull_epsilon(wrenches), abs=1e-9)
     assert refused  # the merged rebuild was exercised, on the refused rounds' points alone
     assert merged == refused and max(merged) < 80
+
+
+@pytest.mark.parametrize("seed, start_facets", [(1, 7), (11, None)])
+def test_the_expanding_hull_grown_by_every_point_is_the_full_hull(seed, start_facets):
+    """Points in general position: every facet Qhull finds, and no other, at the same
+    offsets; and each facet's neighbour across a ridge shares that ridge's five corners.
+    Seed 1 starts from the simplex on 7 support points, seed 11 from Qhull's hull of 10."""
+    import grasp.quality as quality
+    from scipy.spatial import ConvexHull
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(40, 6))
+    start = quality._start(points)
+    hull = quality._ExpandingHull(points, start, 1e-12)
+    assert len(start) == (7 if start_facets else 10)
+    assert hull.count == (start_facets or len(ConvexHull(points[start]).simplices))
+    members = np.zeros(len(points), dtype=bool)
+    members[start] = True
+    for j in np.flatnonzero(~members):
+        hull.add(j)
+        members[j] = True
+    live = np.flatnonzero(np.isfinite(hull.planes[:hull.count, 6]))
+    full = ConvexHull(points)
+    assert len(live) == len(full.simplices)
+    np.testing.assert_allclose(np.sort(hull.planes[live, 6]), np.sort(-full.equations[:, 6]),
+                               atol=1e-12)
+    assert {tuple(sorted(v)) for v in hull.vertices[live]} == \
+        {tuple(sorted(v)) for v in full.simplices}
+    for i in live:
+        for slot, other in enumerate(hull.neighbours[i]):
+            ridge = set(hull.vertices[i]) - {hull.vertices[i][slot]}
+            assert other in live and ridge <= set(hull.vertices[other])
+    assert hull.is_hull_of(members, 1e-12)
+
+
+def _box_faces(rng, n):
+    """Contacts on two opposite faces of a box on a 1 cm grid: many wrenches coplanar."""
+    grid = rng.integers(0, 3, size=(n, 2)) * 0.01
+    side = rng.integers(0, 2, size=n) * 2 - 1
+    points = np.column_stack([side * 0.03, grid])
+    normals = np.column_stack([-side, np.zeros((n, 2))]).astype(float)
+    return points, normals, np.array([0, 0.01, 0.01]), 0.8
+
+
+def test_agrees_with_the_full_hull_on_contacts_on_a_boxs_flat_faces():
+    rng = np.random.default_rng(2)
+    closures = 0
+    for _ in range(120):
+        points, normals, center, mu = _box_faces(rng, int(rng.integers(3, 21)))
+        reference = hull_epsilon(primitive_wrenches(points, normals, center, mu)[0])
+        assert ferrari_canny(points, normals, center, mu) == pytest.approx(reference,
+                                                                           abs=1e-9)
+        closures += reference > 0
+    assert closures > 60
+
+
+def test_where_rounding_breaks_the_expanding_hull_qhull_rounds_give_the_value(monkeypatch):
+    import grasp.quality as quality
+    rebuilt = []
+    real_rebuilt = quality._rebuilt_epsilon
+
+    def counted(*args):
+        rebuilt.append(args)
+        return real_rebuilt(*args)
+
+    monkeypatch.setattr(quality, "_rebuilt_epsilon", counted)
+    # Four contacts on a box's faces whose wrenches the expanding hull folds flat (met in
+    # the test above): the check refuses its hull and the Qhull rounds give the value.
+    points = [[0.03, 0.02, 0], [-0.03, 0.02, 0.01], [-0.03, 0.02, 0.02], [-0.03, 0.02, 0]]
+    normals = [[-1, 0, 0], [1, 0, 0], [1, 0, 0], [1, 0, 0]]
+    wrenches, _ = primitive_wrenches(points, normals, [0, 0.01, 0.01], 0.8)
+    epsilon = support_epsilon(wrenches)
+    assert len(rebuilt) == 1
+    assert epsilon == pytest.approx(hull_epsilon(wrenches), abs=1e-9) and epsilon > 0.1
+    # A grasp the expanding hull handles: no fallback.
+    rng = np.random.default_rng(0)
+    wrenches, _ = primitive_wrenches(*spread_contacts(rng, 10))
+    assert support_epsilon(wrenches) == pytest.approx(hull_epsilon(wrenches), abs=1e-9)
+    assert len(rebuilt) == 1
+    # Whatever breaks the expanding hull, the value is the same.
+    def broken(self, j):
+        raise quality._Inconsistent("broken on purpose")
+
+    monkeypatch.setattr(quality._ExpandingHull, "add", broken)
+    assert support_epsilon(wrenches) == pytest.approx(hull_epsilon(wrenches), abs=1e-9)
+    assert len(rebuilt) == 2
