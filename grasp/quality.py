@@ -45,13 +45,21 @@ def _points_array(name, value):
     return array
 
 
+def _cross(a, b):
+    """Row-wise cross products of (n, 3) arrays (np.cross costs about 20 times as much on
+    these small arrays)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.column_stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _tangents(normals):
     """Two unit tangents per unit normal, orthogonal to it and to each other."""
     # Cross with the coordinate axis least aligned with each normal: never near-parallel.
     axes = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
-    t1 = np.cross(normals, axes)
+    t1 = _cross(normals, axes)
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(normals, t1)
+    t2 = _cross(normals, t1)
     return t1, t2
 
 
@@ -95,17 +103,21 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
         return np.zeros((0, 6)), length
     t1, t2 = _tangents(normals)
     theta = 2 * np.pi * np.arange(int(edges)) / int(edges)
-    # forces[i, k] = n_i + mu_i (cos θ_k t1_i + sin θ_k t2_i)
-    forces = (normals[:, None, :] + mu[:, None, None]
-              * (np.cos(theta)[None, :, None] * t1[:, None, :]
-                 + np.sin(theta)[None, :, None] * t2[:, None, :]))
-    torques = np.cross(r[:, None, :], forces) / length
-    wrenches = np.concatenate([forces, torques], axis=2).reshape(-1, 6)
+    # forces[i, k] = n_i + mu_i (cos θ_k t1_i + sin θ_k t2_i), and the torque is linear in the
+    # force: each edge's wrench is [1, mu cos θ, mu sin θ] times the contact's basis wrenches
+    # [n; r × n / L], [t1; r × t1 / L], [t2; r × t2 / L].
+    basis = np.stack([np.hstack([v, _cross(r, v) / length]) for v in (normals, t1, t2)],
+                     axis=1)                                             # (n, 3, 6)
+    coefficients = np.empty((len(normals), int(edges), 3))
+    coefficients[:, :, 0] = 1.0
+    coefficients[:, :, 1] = mu[:, None] * np.cos(theta)
+    coefficients[:, :, 2] = mu[:, None] * np.sin(theta)
+    wrenches = (coefficients @ basis).reshape(-1, 6)
     patches = radii > 0
     if not patches.any():
         return wrenches, length
     n, twist = normals[patches], (2.0 / 3.0) * (mu * radii)[patches, None] * normals[patches]
-    about = np.cross(r[patches], n)
+    about = _cross(r[patches], n)
     torsion = np.concatenate([np.hstack([n, (about + twist) / length]),
                               np.hstack([n, (about - twist) / length])])
     return np.vstack([wrenches, torsion]), length
