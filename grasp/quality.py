@@ -211,7 +211,8 @@ class _ExpandingHull:
     that leaves out corner s. A new facet's plane is found from its two parents' planes, which
     share its ridge: their combination d_f [n_g, b_g] − d_g [n_f, b_f], with d the new point's
     distances beyond f (seen) and g (not), passes through the ridge and the new point, and
-    has beneath it whatever lay beneath both. No linear solve, no hull rebuilt."""
+    has beneath it whatever lay beneath both: no hull rebuilt, and a linear solve only where
+    rounding loses that combination."""
 
     def __init__(self, points, start, tol):
         self.tol = tol
@@ -264,6 +265,8 @@ class _ExpandingHull:
             setattr(self, name, grown)
 
     def add(self, j):
+        """Adds wrench j (beyond the hull): the facets it sees, or lies on, are replaced by
+        facets joining it to their horizon."""
         c = self.count
         distance = self.planes[:c] @ self.lifted[j]
         hidden = distance < -self.tol  # a point on a facet's plane replaces it too
