@@ -282,10 +282,11 @@ class _ExpandingHull:
         planes -= distance[g, None] * self.planes[f]
         planes /= np.sqrt(np.einsum("ij,ij->i", planes[:, :6], planes[:, :6]))[:, None]
         corners = self.lifted[vertices]
-        off = ~(np.abs(np.einsum("hkd,hd->hk", corners, planes)).max(axis=1) <= self.tol)
-        if off.any():  # (a NaN is off too)
+        residual = np.abs(np.einsum("hkd,hd->hk", corners, planes))
+        if not residual.max() <= self.tol:  # (a NaN fails too)
             # Where f and g are nearly one plane their combination is lost to rounding: the
             # plane through the facet's own corners instead.
+            off = ~(residual.max(axis=1) <= self.tol)
             planes[off] = self._plane_through(corners[off], k[off])
         if c + h > len(self.planes):
             self._grow(c + h)
@@ -306,8 +307,8 @@ class _ExpandingHull:
         if h % 2 or np.any(paired[0::2] != paired[1::2]):
             raise _Inconsistent("the new facets do not close up")
         first, second = order[0::2], order[1::2]
-        neighbours.flat[first] = ids[second // 6]
-        neighbours.flat[second] = ids[first // 6]
+        neighbours.flat[first] = c + second // 6
+        neighbours.flat[second] = c + first // 6
         self.planes[seen, 6] = np.inf
         self.vertices[c:c + h], self.neighbours[c:c + h] = vertices, neighbours
         self.planes[c:c + h] = planes
