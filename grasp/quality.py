@@ -283,7 +283,7 @@ class _ExpandingHull:
         planes /= np.sqrt(np.einsum("ij,ij->i", planes[:, :6], planes[:, :6]))[:, None]
         corners = self.lifted[vertices]
         residual = np.abs(np.einsum("hkd,hd->hk", corners, planes))
-        if not residual.max() <= self.tol:  # (a NaN fails too)
+        if h and not residual.max() <= self.tol:  # (a NaN fails too)
             # Where f and g are nearly one plane their combination is lost to rounding: the
             # plane through the facet's own corners instead.
             off = ~(residual.max(axis=1) <= self.tol)
