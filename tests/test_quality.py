@@ -271,6 +271,7 @@ def test_where_rounding_breaks_the_expanding_hull_qhull_rounds_give_the_value(mo
     wrenches, _ = primitive_wrenches(*spread_contacts(rng, 10))
     assert support_epsilon(wrenches) == pytest.approx(hull_epsilon(wrenches), abs=1e-9)
     assert len(rebuilt) == 1
+
     # Whatever breaks the expanding hull, the value is the same.
     def broken(self, j):
         raise quality._Inconsistent("broken on purpose")
