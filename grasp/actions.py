@@ -156,6 +156,23 @@ def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, p_BoBcm_B=None, cleara
 # this of the palm's y axis: the turn strategies stop within 0.2 rad of it.
 THIN_ACROSS_RAD = 0.35
 
+# Directions across a footprint, a half turn in 32 steps: any direction lies within
+# _SAMPLED_WITHIN_RAD of one of them or of its opposite (`_surely_wide`).
+_SAMPLED = np.pi * np.arange(32) / 32
+_SAMPLED_DIRECTIONS = np.vstack([np.cos(_SAMPLED), np.sin(_SAMPLED)])
+_SAMPLED_WITHIN_RAD = np.pi / 64
+
+
+def _surely_wide(xy, reach_m) -> bool:
+    """Whether the footprint `xy` (2-D points about the centre of mass) reaches at least
+    `reach_m` from it along every direction, without its hull: along a direction within α of a
+    sampled one n it reaches at least its reach along n less α times its farthest point's
+    distance (|x·m − x·n| ≤ |x| |m − n| ≤ |x| α). Where that bound is not clear of `reach_m`,
+    False: the least width decides."""
+    reach = np.abs(xy @ _SAMPLED_DIRECTIONS).max(axis=0).min()
+    farthest = np.sqrt(np.einsum("ij,ij->i", xy, xy).max())
+    return reach - farthest * _SAMPLED_WITHIN_RAD > reach_m + 1e-9
+
 
 def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> bool:
     """Whether the approach brings the object under the pinch point: it reaches less than
@@ -169,6 +186,8 @@ def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> boo
     if not across:
         return False
     xy = corners_W[:, :2] - p_WOcm[:2]
+    if _surely_wide(xy, narrow_reach_m):  # the test below, at a tenth of its cost
+        return False
     axes = least_width_axes(xy)
     if axes is None or np.abs(xy @ axes[1]).max() >= narrow_reach_m:
         return False

@@ -63,7 +63,12 @@ def object_motion(object_state, p_BoBcm_B):
     x = np.asarray(object_state, dtype=float)
     R_WO = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4])))
     p_BoBcm_W = R_WO.multiply(p_BoBcm_B)
-    return R_WO, x[4:7] + p_BoBcm_W, x[10:13] + np.cross(x[7:10], p_BoBcm_W)
+    # ω × r written out: np.cross costs about 20 times as much on two 3-vectors, and the
+    # commander, the reward and the quality each ask for this at their rates.
+    (wx, wy, wz), (rx, ry, rz) = x[7:10], p_BoBcm_W
+    return R_WO, x[4:7] + p_BoBcm_W, x[10:13] + np.array([wy * rz - wz * ry,
+                                                          wz * rx - wx * rz,
+                                                          wx * ry - wy * rx])
 
 
 def object_reach(R_PW, corners_W, p_WO) -> np.ndarray:

@@ -8,7 +8,7 @@ from pydrake.systems.analysis import Simulator
 
 from grasp import actions, hand
 from grasp.diagram import make_grasp_diagram
-from grasp.state import STATE_NAMES, shape_turn
+from grasp.state import STATE_NAMES, least_width_axes, shape_turn
 
 J = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 FLEX = [J[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)]
@@ -171,6 +171,31 @@ def test_an_object_goes_under_the_pinch_if_thin_across_its_least_width_and_the_f
     assert not under(0.25, 0.02, np.pi / 2, across=False)  # without the low pinch: as before
     assert under(0.024, 0.024, 0.7, across=False)
     assert not actions.under_the_pinch(R_WP, _rectangle(0.25, 0.02, np.pi / 2), com, 0.0)
+
+
+def test_the_quick_width_bound_never_calls_a_thin_footprint_wide():
+    def xy(length, width, angle):
+        return _rectangle(length, width, angle)[:, :2]
+
+    # Worked by hand (the bound: the least reach over 32 sampled directions, less π/64 of the
+    # farthest corner's distance): the 6 cm box, 3 − 4.24 π/64 = 2.79 cm clear of 1.8; a
+    # 4 x 3.9 cm footprint, 1.95 − 2.80 π/64 = 1.81 cm, just clear; a 3.8 cm square, 1.9 −
+    # 2.69 π/64 = 1.77 cm, not clear (wide, but left to the least width); a rod never.
+    assert actions._surely_wide(xy(0.06, 0.06, 0.3), 0.018)
+    assert actions._surely_wide(xy(0.04, 0.039, 0.0), 0.018)
+    assert not actions._surely_wide(xy(0.038, 0.038, 0.0), 0.018)
+    assert not actions._surely_wide(xy(0.25, 0.02, 1.0), 0.018)
+    # Against the least width itself, on footprints of every shape and size about 1.8 cm.
+    rng = np.random.default_rng(3)
+    quick = 0
+    for _ in range(3000):
+        points = rng.normal(size=(int(rng.integers(3, 40)), 2)) * rng.uniform(0.005, 0.06, 2)
+        _, across, _ = least_width_axes(points)
+        wide = np.abs(points @ across).max() >= 0.018
+        if actions._surely_wide(points, 0.018):
+            quick += 1
+            assert wide
+    assert 1000 < quick < 3000  # the bound decides most, and not all
 
 
 def _palm_above_landing_after_approach(config, seconds):
