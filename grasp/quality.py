@@ -106,9 +106,13 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
     # forces[i, k] = n_i + mu_i (cos θ_k t1_i + sin θ_k t2_i), and the torque is linear in the
     # force: each edge's wrench is [1, mu cos θ, mu sin θ] times the contact's basis wrenches
     # [n; r × n / L], [t1; r × t1 / L], [t2; r × t2 / L].
-    basis = np.stack([np.hstack([v, _cross(r, v) / length]) for v in (normals, t1, t2)],
-                     axis=1)                                             # (n, 3, 6)
-    coefficients = np.empty((len(normals), int(edges), 3))
+    # The three sets of basis wrenches in one pass (one cross product, not three).
+    count = len(normals)
+    forces = np.concatenate([normals, t1, t2])                          # (3n, 3)
+    torques = _cross(np.concatenate([r, r, r]), forces)
+    torques /= length
+    basis = np.hstack([forces, torques]).reshape(3, count, 6).transpose(1, 0, 2)  # (n, 3, 6)
+    coefficients = np.empty((count, int(edges), 3))
     coefficients[:, :, 0] = 1.0
     coefficients[:, :, 1] = mu[:, None] * np.cos(theta)
     coefficients[:, :, 2] = mu[:, None] * np.sin(theta)
@@ -184,6 +188,8 @@ def _labels(count):
 
 
 _LABELS = _labels(4096)
+# The simplex on 7 points: facet i leaves out point i (its corners, the other six).
+_OTHERS = np.array([[j for j in range(7) if j != i] for i in range(7)])
 _NOT_A_KEY = np.iinfo(np.int64).max
 _CHUNK = 256  # facets checked at a time: the check's arrays stay small
 
@@ -239,7 +245,7 @@ class _ExpandingHull:
         """The 7 facets of the simplex on 7 start points (facet i leaves out point i, and its
         neighbour across the ridge leaving out its corner j is facet j), or None if the
         simplex is too flat to stand on."""
-        others = np.array([[j for j in range(7) if j != i] for i in range(7)])
+        others = _OTHERS
         corners = self.lifted[start[others]]                        # (7, 6, 7)
         opposite = points[start]
         try:
