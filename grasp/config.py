@@ -152,6 +152,11 @@ class SceneConfig:
     # (the square box, a can, a ball), elongated or not: held turned a half turn it is held
     # alike, and the hand turns at most a quarter turn to it (README, "The state").
     symmetric_half_turn: bool = True
+    # ... and, where the footprint is the same turned a quarter turn as well (a square box, a
+    # can, a ball), modulo a quarter turn (yaw_HO within ±π/4): the hand turns at most an
+    # eighth of a turn to it. Off: measured on the development draws only (README, "The
+    # state"), not yet in the demo.
+    symmetric_quarter_turn: bool = False
 
 
 @dataclass

@@ -33,7 +33,8 @@ from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import RewardSystem, make_effort_integrator
-from grasp.state import GraspStateObserver, reading_frame, reads_modulo_half_turn
+from grasp.state import (GraspStateObserver, reading_frame, reads_modulo_half_turn,
+                         reads_modulo_quarter_turn)
 
 
 @dataclass
@@ -51,8 +52,10 @@ class GraspDiagram:
     quality: GraspQualitySystem
     reward: RewardSystem
     object_length_m: float  # the torque scale L of the grasp quality
-    # The state reads the object's turn modulo a half turn (state.reads_modulo_half_turn).
+    # The state reads the object's turn modulo a half turn (state.reads_modulo_half_turn), or
+    # a quarter turn (state.reads_modulo_quarter_turn).
     object_half_turn: bool = False
+    object_quarter_turn: bool = False
     visualizer: object = None
     meshcat: Meshcat = None
 
@@ -139,6 +142,7 @@ class Scene:
     object_corners_B: np.ndarray
     object_R_BS: object  # the frame the state reads the object's turn in (state.py), or None
     object_half_turn: bool  # its turn read modulo a half turn (state.reads_modulo_half_turn)
+    object_quarter_turn: bool  # ... or a quarter turn (state.reads_modulo_quarter_turn)
     joints: list
     actuators: list
     q_start: np.ndarray
@@ -191,6 +195,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
         and reads_modulo_half_turn(X_MB.rotation(), obb_corners_B, object_body.default_com(),
                                    config.scene.elongated_ratio,
                                    any_footprint=config.scene.symmetric_half_turn)
+    quarter_turn = half_turn and config.scene.symmetric_quarter_turn and \
+        reads_modulo_quarter_turn(X_MB.rotation(), obb_corners_B, object_body.default_com())
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,
@@ -206,7 +212,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     return Scene(plant=plant, scene_graph=scene_graph, hand_instance=hand_instance,
                  object_body=object_body, object_source=object_source,
                  object_corners_B=corners_B, object_R_BS=R_BS,
-                 object_half_turn=half_turn,
+                 object_half_turn=half_turn, object_quarter_turn=quarter_turn,
                  joints=joints, actuators=actuators, q_start=q_start)
 
 
@@ -239,6 +245,7 @@ def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
                         commander=commander, quality=signals.quality, reward=signals.reward,
                         object_length_m=signals.length_m,
                         object_half_turn=scene.object_half_turn,
+                        object_quarter_turn=scene.object_quarter_turn,
                         visualizer=visualizer, meshcat=meshcat)
 
 
@@ -289,7 +296,8 @@ def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
     observer = builder.AddSystem(GraspStateObserver(object_body.default_com(),
                                                     scene.object_corners_B,
                                                     scene.object_R_BS,
-                                                    scene.object_half_turn))
+                                                    scene.object_half_turn,
+                                                    scene.object_quarter_turn))
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
 

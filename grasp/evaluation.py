@@ -79,17 +79,22 @@ def _object_in_palm(grasp, context):
 
 
 _HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
+_QUARTER_TURNS = (RotationMatrix.MakeZRotation(math.pi / 2),
+                  RotationMatrix.MakeZRotation(-math.pi / 2))
 
 
 def _pose_change(grasp, context, p_ref, R_ref):
     """How far the object has moved (m) and turned (rad) in the palm from a reference. An
-    object whose turn the state reads modulo a half turn may read a half turn apart at the two
-    times: the smaller turn is the one it made."""
+    object whose turn the state reads modulo a half turn (or a quarter) may read a half turn
+    (or a quarter) apart at the two times: the smallest turn is the one it made."""
     p, R = _object_in_palm(grasp, context)
     turned = R_ref.inverse() @ R
     turn = RotationMatrix(turned).ToAngleAxis().angle()
     if grasp.object_half_turn:
         turn = min(turn, RotationMatrix(turned @ _HALF_TURN).ToAngleAxis().angle())
+    if grasp.object_quarter_turn:
+        turn = min([turn] + [RotationMatrix(turned @ q).ToAngleAxis().angle()
+                             for q in _QUARTER_TURNS])
     return float(np.linalg.norm(p - p_ref)), float(turn)
 
 
@@ -319,6 +324,8 @@ POLICY_SETTINGS = (
                   "reads an elongated object's turn with scene.elongated_half_turn"),
     PolicySetting("scene.symmetric_half_turn",
                   "reads a symmetric object's turn with scene.symmetric_half_turn"),
+    PolicySetting("scene.symmetric_quarter_turn",
+                  "reads a square object's turn with scene.symmetric_quarter_turn"),
     PolicySetting("controller.turn_clearance_m",
                   "turns its wrist with the palm climbing to controller.turn_clearance_m =", "m"),
     PolicySetting("controller.low_pinch_depth_m",

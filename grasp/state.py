@@ -13,7 +13,9 @@ that one already, and the shipped objects' links carry no pose of their own); wi
 `scene.elongated_half_turn`, such an object whose footprint is the same turned a half turn
 about its centre of mass has its turn read modulo a half turn (yaw_HO within ±π/2): it has no
 head or tail (`reads_modulo_half_turn`); with `scene.symmetric_half_turn`, so has any object
-whose footprint is the same turned a half turn (the square box, a can, a ball).
+whose footprint is the same turned a half turn (the square box, a can, a ball); with
+`scene.symmetric_quarter_turn` too, one the same turned a quarter turn (the square box, a can,
+a ball) reads modulo a quarter turn (yaw_HO within ±π/4; `reads_modulo_quarter_turn`).
 (Angles taken in P itself would sit at roll = ±π, where a hair of tilt flips the sign and puts
 two nearly equal states 2π apart for the nearest-neighbour Q-function.)
 the three flexion angles q_<digit>_<1..3> of each digit, thumb first (15, rad); the abduction
@@ -152,17 +154,46 @@ def reads_modulo_half_turn(R_MB: RotationMatrix, points_B, p_BoBcm_B, elongated_
     angle = long_axis_angle(points_M, elongated_ratio)
     if angle is None and not any_footprint:
         return False
-    xy = points_M[:, :2] - (R @ np.asarray(p_BoBcm_B, dtype=float))[:2]
-    try:
-        outline = xy[ConvexHull(xy).vertices]
-    except QhullError:
+    outline = _outline(points_M, R @ np.asarray(p_BoBcm_B, dtype=float))
+    if outline is None:
         return False  # a footprint that is a line or a point: nothing to compare
-    turned = -outline
-    apart = np.linalg.norm(outline[:, None, :] - turned[None, :, :], axis=2)
     # The tolerance is a share of the footprint's length along its long axis, or of its
     # widest span where it has none.
     length = (np.ptp(outline @ np.array([math.cos(angle), math.sin(angle)])) if angle is not None
-              else np.linalg.norm(outline[:, None, :] - outline[None, :, :], axis=2).max())
+              else _widest_span(outline))
+    return _same_turned(outline, math.pi, length)
+
+
+def reads_modulo_quarter_turn(R_MB: RotationMatrix, points_B, p_BoBcm_B) -> bool:
+    """Whether the object's footprint (as in `reads_modulo_half_turn`) is the same turned a
+    quarter turn about the centre of mass: a square box, a can, a ball, whose turn then reads
+    modulo a quarter turn (`scene.symmetric_quarter_turn`). Not a rectangle, a mug or a rod."""
+    R = R_MB.matrix()
+    outline = _outline(np.asarray(points_B, dtype=float) @ R.T,
+                       R @ np.asarray(p_BoBcm_B, dtype=float))
+    return outline is not None and _same_turned(outline, math.pi / 2, _widest_span(outline))
+
+
+def _outline(points_M, p_MBcm):
+    """The convex outline of the footprint of `points_M` about the centre of mass, or None
+    for a footprint that is a line or a point."""
+    xy = points_M[:, :2] - p_MBcm[:2]
+    try:
+        return xy[ConvexHull(xy).vertices]
+    except QhullError:
+        return None
+
+
+def _widest_span(outline) -> float:
+    return float(np.linalg.norm(outline[:, None, :] - outline[None, :, :], axis=2).max())
+
+
+def _same_turned(outline, angle, length) -> bool:
+    """Whether the outline turned by `angle` about the origin lies on itself, every corner
+    within _HALF_TURN_TOLERANCE of `length` of a corner of the other."""
+    c, s = math.cos(angle), math.sin(angle)
+    turned = outline @ np.array([[c, s], [-s, c]])
+    apart = np.linalg.norm(outline[:, None, :] - turned[None, :, :], axis=2)
     return max(apart.min(axis=1).max(), apart.min(axis=0).max()) <= _HALF_TURN_TOLERANCE * length
 
 
@@ -179,17 +210,21 @@ def reading_frame(R_MB: RotationMatrix, points_B, elongated_ratio):
 
 
 _HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
+_QUARTER_TURNS = {1.0: RotationMatrix.MakeZRotation(-math.pi / 2),
+                  -1.0: RotationMatrix.MakeZRotation(math.pi / 2)}
 
 
 def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
-                half_turn=False) -> np.ndarray:
+                half_turn=False, quarter_turn=False) -> np.ndarray:
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
     body frame, and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
     body frame). With `half_turn` (`reads_modulo_half_turn`), the orientation is read in S or
     in S turned a half turn about its z, whichever puts yaw_HO within ±π/2: lying across the
     fingers either way round is the same grasp, and the hand turns at most a quarter turn to
-    it where it turned up to a half."""
+    it where it turned up to a half. With `quarter_turn` as well (`reads_modulo_quarter_turn`),
+    S is also turned a quarter turn where that puts yaw_HO within ±π/4: a square footprint
+    turned a quarter turn is the same grasp, and the hand turns at most an eighth."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
@@ -207,7 +242,10 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     R_HS = RotationMatrix.MakeZRotation(-q[3]) @ R_WS
     angles = RollPitchYaw(R_HS).vector()
     if half_turn and abs(angles[2]) > math.pi / 2:
-        angles = RollPitchYaw(R_HS @ _HALF_TURN).vector()
+        R_HS = R_HS @ _HALF_TURN
+        angles = RollPitchYaw(R_HS).vector()
+    if quarter_turn and abs(angles[2]) > math.pi / 4:
+        angles = RollPitchYaw(R_HS @ _QUARTER_TURNS[math.copysign(1.0, angles[2])]).vector()
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
@@ -226,9 +264,9 @@ class GraspStateObserver(LeafSystem):
     never at every plant step.
     """
 
-    def __init__(self, p_BoBcm_B, corners_B, R_BS=None, half_turn=False):
+    def __init__(self, p_BoBcm_B, corners_B, R_BS=None, half_turn=False, quarter_turn=False):
         super().__init__()
-        self._half_turn = half_turn
+        self._half_turn, self._quarter_turn = half_turn, quarter_turn
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._corners_B = np.asarray(corners_B, dtype=float)
@@ -241,4 +279,5 @@ class GraspStateObserver(LeafSystem):
     def _calc(self, context, output):
         output.SetFromVector(grasp_state(self._hand_port.Eval(context),
                                          self._object_port.Eval(context), self._p_BoBcm_B,
-                                         self._corners_B, self._R_BS, self._half_turn))
+                                         self._corners_B, self._R_BS, self._half_turn,
+                                         self._quarter_turn))

@@ -573,3 +573,92 @@ def test_only_a_footprint_the_same_either_way_round_reads_its_turn_modulo_a_half
     read = {name: make_grasp_diagram(plain, resolve_object(name)).object_half_turn
             for name in names}
     assert read == {"box": False, "mug": False, "banana": False, "rod": True, "tin": False}
+
+
+def _object_diagram(config, name):
+    from grasp.objects import resolve_object
+
+    return make_grasp_diagram(config, resolve_object(name))
+
+
+def _turned_state(grasp, yaw_rad):
+    """The state of the diagram's object standing turned `yaw_rad` in the world, the hand's
+    heading 0.4 rad; and the context it was read from."""
+    context = grasp.diagram.CreateDefaultContext()
+    grasp.set_hand_start(context, [0.01, -0.02, 0.25], 0.4, "open")
+    grasp.plant.SetFreeBodyPose(grasp.plant_context(context), grasp.object_body,
+                                RigidTransform(RotationMatrix.MakeZRotation(yaw_rad), [0, 0, 0]))
+    return grasp.diagram.GetOutputPort("state").Eval(context), context
+
+
+def test_a_square_footprint_reads_its_turn_modulo_a_quarter_turn_with_the_option():
+    from grasp.config import load_config
+
+    yaw = STATE_NAMES.index("yaw_HO")
+    others = [i for i in range(len(STATE_NAMES)) if STATE_NAMES[i] not in
+              ("roll_HO", "pitch_HO", "yaw_HO")]
+    config = load_config()
+    config.scene.symmetric_quarter_turn = True
+    box = _object_diagram(config, "box")
+    # Against the hand's heading, turned 1.0 (read 1.0 − π/2), 2.0 (a half turn off: −1.14,
+    # then a quarter: 0.43), 0.5 and −2.9 (a half turn off: 0.24, within ±π/4).
+    for turned, read in ((1.0, 1.0 - np.pi / 2), (2.0, 2.0 - np.pi / 2), (0.5, 0.5),
+                         (-2.9, np.pi - 2.9)):
+        state, _ = _turned_state(box, 0.4 + turned)
+        assert state[yaw] == pytest.approx(read, abs=1e-9)
+    # The square box turned a quarter turn is the same everywhere else in the state too.
+    first, _ = _turned_state(box, 0.4 + 0.3)
+    second, _ = _turned_state(box, 0.4 + 0.3 + np.pi / 2)
+    np.testing.assert_allclose(first[others], second[others], atol=1e-9)
+    assert second[yaw] == pytest.approx(first[yaw], abs=1e-9)
+    # Off (the default), a half turn only; the mug never (its handle on one side).
+    state, _ = _turned_state(_object_diagram(load_config(), "box"), 0.4 + 1.0)
+    assert state[yaw] == pytest.approx(1.0, abs=1e-9)
+    mug = _object_diagram(config, "mug")
+    state, _ = _turned_state(mug, 0.4 + 1.0)
+    assert not mug.object_quarter_turn and state[yaw] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_only_a_footprint_the_same_turned_a_quarter_turn_reads_modulo_a_quarter_turn():
+    from grasp.config import load_config
+    from grasp.objects import resolve_object
+    from grasp.state import reads_modulo_quarter_turn
+
+    identity, centre = RotationMatrix(), np.zeros(3)
+    octagon = np.array([(0.03 * np.cos(a), 0.03 * np.sin(a), z)
+                        for a in np.pi / 4 * np.arange(8) for z in (0.0, 0.05)])
+    hexagon = np.array([(0.03 * np.cos(a), 0.03 * np.sin(a), z)
+                        for a in np.pi / 3 * np.arange(6) for z in (0.0, 0.05)])
+    assert reads_modulo_quarter_turn(identity, _rectangle(0.06, 0.06, 0.7), centre)
+    assert reads_modulo_quarter_turn(identity, octagon, centre)
+    # Not a 6 x 5 cm footprint, a bar, a hexagon (a sixth of a turn, not a quarter), nor a
+    # square whose centre of mass lies 3 mm off its middle (its quarter turn 4.2 mm away,
+    # past 2% of its 8.5 cm span).
+    assert not reads_modulo_quarter_turn(identity, _rectangle(0.06, 0.05), centre)
+    assert not reads_modulo_quarter_turn(identity, _rectangle(0.20, 0.05, 0.3), centre)
+    assert not reads_modulo_quarter_turn(identity, hexagon, centre)
+    assert not reads_modulo_quarter_turn(identity, _rectangle(0.06, 0.06), [0.003, 0.0, 0.0])
+    config = load_config()
+    config.scene.symmetric_quarter_turn = True
+    names = ("box", "mug", "banana", "rod", "tin", "hex_prism")
+    read = {name: make_grasp_diagram(config, resolve_object(name)).object_quarter_turn
+            for name in names}
+    assert read == {"box": True, "mug": False, "banana": False, "rod": False, "tin": True,
+                    "hex_prism": False}
+
+
+def test_the_judge_reads_the_turn_a_square_object_made_across_the_eighth_turn():
+    from grasp.config import load_config
+    from grasp.evaluation import _object_in_palm, _pose_change
+
+    # yaw_HO 0.77 rad, then 0.80, which reads 0.80 − π/2: the box turned 0.03 rad.
+    config = load_config()
+    config.scene.symmetric_quarter_turn = True
+    grasp = _object_diagram(config, "box")
+    before, context = _turned_state(grasp, 0.4 + 0.77)
+    after, later = _turned_state(grasp, 0.4 + 0.80)
+    yaw = STATE_NAMES.index("yaw_HO")
+    assert before[yaw] == pytest.approx(0.77) and after[yaw] == pytest.approx(0.80 - np.pi / 2)
+    p_ref, R_ref = _object_in_palm(grasp, context)
+    shift, turn = _pose_change(grasp, later, p_ref, R_ref)
+    assert shift == pytest.approx(0.0, abs=1e-9) and turn == pytest.approx(0.03, abs=1e-9)

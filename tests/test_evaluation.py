@@ -519,6 +519,29 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     assert config.scene.elongated_ratio == 2.0 and config.controller.grasp_centre_m == [0.06, 0.0]
 
 
+def test_a_policy_reads_a_square_objects_turn_modulo_a_quarter_turn_as_it_was_trained_to():
+    from grasp.actions import ACTION_NAMES
+    from grasp.config import config_to_yaml
+    from grasp.evaluation import GreedyPolicy, config_for_policy
+    from grasp.qfunction import QFunction
+    from grasp.state import STATE_NAMES, STATE_SIZE
+
+    config = load_config()  # the evaluation's: the option off, as shipped
+    assert not config.scene.symmetric_quarter_turn
+    acting = []
+    for text in ("on", "off", "before"):
+        q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
+        trained = load_config()
+        trained.scene.symmetric_quarter_turn = text == "on"
+        q.metadata["config_yaml"] = config_to_yaml(trained)
+        if text == "before":  # a file written before the option: its config lacks the field
+            q.metadata["config_yaml"] = "\n".join(
+                line for line in q.metadata["config_yaml"].splitlines()
+                if "symmetric_quarter_turn" not in line)
+        acting.append(config_for_policy(config, GreedyPolicy(q)).scene.symmetric_quarter_turn)
+    assert acting == [True, False, False]
+
+
 class _OpensFromDecision:
     """A replayable policy: the rules' choices, then `open` from decision `k` on."""
 

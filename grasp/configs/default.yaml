@@ -117,6 +117,7 @@ scene:
   elongated_ratio: 2.0  # a footprint twice as long as wide: its turn read from its long axis
   elongated_half_turn: true  # ... modulo a half turn if it has no head or tail (a rod): ±π/2
   symmetric_half_turn: true  # ... and any footprint the same turned a half turn (box, can): ±π/2
+  symmetric_quarter_turn: false  # ... and a quarter turn (box, can), ±π/4: off (README)
 learner:
   # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
