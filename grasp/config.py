@@ -154,8 +154,8 @@ class SceneConfig:
     symmetric_half_turn: bool = True
     # ... and, where the footprint is the same turned a quarter turn as well (a square box, a
     # can, a ball), modulo a quarter turn (yaw_HO within ±π/4): the hand turns at most an
-    # eighth of a turn to it. Off: measured on the development draws only (README, "The
-    # state"), not yet in the demo.
+    # eighth of a turn to it. Off: the rules grasp sooner, but the demo trained with it
+    # gained the box and lost the tall can (README, "The state").
     symmetric_quarter_turn: bool = False
 
 
