@@ -37,6 +37,7 @@ from grasp.objects import top_centre_W
 from grasp.reward import RQ
 from grasp.significance import wilson_interval
 from grasp.simulate import GraspProbe
+from grasp.state import HALF_TURN, QUARTER_TURNS
 
 
 @dataclass
@@ -78,11 +79,6 @@ def _object_in_palm(grasp, context):
     return state[:3].copy(), RollPitchYaw(state[6:9]).ToRotationMatrix()
 
 
-_HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
-_QUARTER_TURNS = (RotationMatrix.MakeZRotation(math.pi / 2),
-                  RotationMatrix.MakeZRotation(-math.pi / 2))
-
-
 def _pose_change(grasp, context, p_ref, R_ref):
     """How far the object has moved (m) and turned (rad) in the palm from a reference. An
     object whose turn the state reads modulo a half turn (or a quarter) may read a half turn
@@ -91,10 +87,10 @@ def _pose_change(grasp, context, p_ref, R_ref):
     turned = R_ref.inverse() @ R
     turn = RotationMatrix(turned).ToAngleAxis().angle()
     if grasp.object_half_turn:
-        turn = min(turn, RotationMatrix(turned @ _HALF_TURN).ToAngleAxis().angle())
+        turn = min(turn, RotationMatrix(turned @ HALF_TURN).ToAngleAxis().angle())
     if grasp.object_quarter_turn:
         turn = min([turn] + [RotationMatrix(turned @ q).ToAngleAxis().angle()
-                             for q in _QUARTER_TURNS])
+                             for q in QUARTER_TURNS])
     return float(np.linalg.norm(p - p_ref)), float(turn)
 
 

@@ -105,8 +105,7 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
     theta = 2 * np.pi * np.arange(int(edges)) / int(edges)
     # forces[i, k] = n_i + mu_i (cos θ_k t1_i + sin θ_k t2_i), and the torque is linear in the
     # force: each edge's wrench is [1, mu cos θ, mu sin θ] times the contact's basis wrenches
-    # [n; r × n / L], [t1; r × t1 / L], [t2; r × t2 / L].
-    # The three sets of basis wrenches in one pass (one cross product, not three).
+    # [n; r × n / L], [t1; r × t1 / L], [t2; r × t2 / L], all three from one cross product.
     count = len(normals)
     forces = np.concatenate([normals, t1, t2])                          # (3n, 3)
     torques = _cross(np.concatenate([r, r, r]), forces)
@@ -245,8 +244,7 @@ class _ExpandingHull:
         """The 7 facets of the simplex on 7 start points (facet i leaves out point i, and its
         neighbour across the ridge leaving out its corner j is facet j), or None if the
         simplex is too flat to stand on."""
-        others = _OTHERS
-        corners = self.lifted[start[others]]                        # (7, 6, 7)
+        corners = self.lifted[start[_OTHERS]]                       # (7, 6, 7)
         opposite = points[start]
         try:
             planes = self._plane_through(corners, np.zeros(7, dtype=np.intp),
@@ -256,7 +254,7 @@ class _ExpandingHull:
         # Each facet must leave its opposite point clearly beneath it.
         if not np.all(np.einsum("id,id->i", planes, self.lifted[start]) < -1e3 * self.tol):
             return None
-        return start[others], others, planes
+        return start[_OTHERS], _OTHERS, planes
 
     def nearest(self):
         """The plane [n, b] of the facet nearest the origin."""

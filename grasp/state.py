@@ -209,9 +209,11 @@ def reading_frame(R_MB: RotationMatrix, points_B, elongated_ratio):
     return R_MB.inverse() @ RotationMatrix.MakeZRotation(turn)
 
 
-_HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
-_QUARTER_TURNS = {1.0: RotationMatrix.MakeZRotation(-math.pi / 2),
-                  -1.0: RotationMatrix.MakeZRotation(math.pi / 2)}
+# The turns about z that leave a footprint read modulo a half (or a quarter) turn the same:
+# the state folds its reading with them, the judge undoes the fold with them.
+HALF_TURN = RotationMatrix.MakeZRotation(math.pi)
+QUARTER_TURNS = (RotationMatrix.MakeZRotation(-math.pi / 2),
+                 RotationMatrix.MakeZRotation(math.pi / 2))
 
 
 def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
@@ -242,10 +244,11 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     R_HS = RotationMatrix.MakeZRotation(-q[3]) @ R_WS
     angles = RollPitchYaw(R_HS).vector()
     if half_turn and abs(angles[2]) > math.pi / 2:
-        R_HS = R_HS @ _HALF_TURN
+        R_HS = R_HS @ HALF_TURN
         angles = RollPitchYaw(R_HS).vector()
     if quarter_turn and abs(angles[2]) > math.pi / 4:
-        angles = RollPitchYaw(R_HS @ _QUARTER_TURNS[math.copysign(1.0, angles[2])]).vector()
+        # A turn beyond +π/4 is read a quarter turn back, one beyond −π/4 a quarter on.
+        angles = RollPitchYaw(R_HS @ QUARTER_TURNS[0 if angles[2] > 0 else 1]).vector()
     return np.concatenate([
         R_PW.multiply(p_WO - p_WP),
         R_PW.multiply(v_rel_W),
