@@ -38,6 +38,8 @@ class UnknownActionError(ValueError):
 
 # The basis actions, in the order of the `action` input's integer values.
 FINGER_ACTIONS = ("open", "close", "adduct", "abduct", "pinch")
+# The posture `close` drives a wide object toward (`controller.wide_reach_m`), over its own.
+WIDE_CLOSE = "close_wide"
 # Palm moves in the palm's heading: forward is toward the fingertips, left toward the thumb
 # (a right hand, palm down), all horizontal.
 PALM_MOVES = {
@@ -240,18 +242,24 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     return law
 
 
-def make_action_laws(controller_config, corners_B, p_BoBcm_B):
-    """The control law of each basis action, by name."""
+def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0):
+    """The control law of each basis action, by name. `least_width_m`: the object's footprint
+    at rest across its least width (`state.footprint_least_width`), which decides whether
+    `close` drives the thumb of the wide posture (`controller.wide_close_width_m`)."""
     c = controller_config
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
-    for name in FINGER_ACTIONS:
-        posture = c.postures[name]  # config.validate checks that each has one
+
+    def drive_to(posture):
         indices = np.array([joint_index[j] for j in posture], dtype=int)
         goals = np.array([posture[j] for j in posture])
         speeds = [c.thumb_speed_rad_per_s if j.startswith("thumb") else c.finger_speed_rad_per_s
                   for j in posture]
-        laws[name] = posture_law(indices, goals, speeds)
+        return posture_law(indices, goals, speeds)
+    for name in FINGER_ACTIONS:
+        laws[name] = drive_to(c.postures[name])  # config.validate checks that each has one
+    if 0 < c.wide_close_width_m <= least_width_m:  # the wide posture's joints over close's
+        laws["close"] = drive_to({**c.postures["close"], **c.postures[WIDE_CLOSE]})
     laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.grasp_centre(c.grasp_centre_m),
                                     c.approach_clearance_m, c.approach_align_tolerance_m,
                                     c.approach_safe_height_m,

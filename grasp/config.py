@@ -17,7 +17,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from grasp import hand
-from grasp.actions import FINGER_ACTIONS
+from grasp.actions import FINGER_ACTIONS, WIDE_CLOSE
 from grasp.qfunction import KERNEL_READS
 from grasp.strategy import StrategyError, parse_rule
 from grasp.workers import BACKENDS, split_address
@@ -111,6 +111,11 @@ class ControllerConfig:
     # Under the finger roots (x 4.5 cm) the closing fingertips swept a small cube toward the
     # wrist and held a box face-on on a line of three contacts (README, "The test set").
     grasp_centre_m: list[float] = field(default_factory=lambda: [0.06, 0.0])
+    # An object at least this wide across its footprint's least width at rest (a large ball,
+    # a large cube, a tin) is closed on with the `close_wide` posture's joints over the close
+    # posture's: a thumb that reaches down the object's near side, where the close posture's
+    # curls onto its top (0: never; README, "Basis actions").
+    wide_close_width_m: float = 0.0  # default.yaml: 0.075, with its posture
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -451,6 +456,13 @@ def validate(config: GraspConfig) -> GraspConfig:
     if not (math.isfinite(c.low_pinch_depth_m) and c.low_pinch_depth_m >= 0):
         raise ConfigError(f"controller.low_pinch_depth_m must be a number >= 0 (0: never), got "
                           f"{c.low_pinch_depth_m}")
+    if not (math.isfinite(c.wide_close_width_m) and c.wide_close_width_m >= 0):
+        raise ConfigError(f"controller.wide_close_width_m must be a number >= 0 (0: never), got "
+                          f"{c.wide_close_width_m}")
+    if c.wide_close_width_m > 0 and WIDE_CLOSE not in c.postures:
+        raise ConfigError(f"controller.wide_close_width_m is {c.wide_close_width_m}, but "
+                          f"controller.postures has no posture {WIDE_CLOSE!r} to close a wide "
+                          f"object with")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):

@@ -33,8 +33,8 @@ from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import RewardSystem, make_effort_integrator
-from grasp.state import (GraspStateObserver, reading_frame, reads_modulo_half_turn,
-                         reads_modulo_quarter_turn)
+from grasp.state import (GraspStateObserver, footprint_least_width, reading_frame,
+                         reads_modulo_half_turn, reads_modulo_quarter_turn)
 
 
 @dataclass
@@ -255,7 +255,9 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
     c = config.controller
     q_lower = np.array([j.position_lower_limits()[0] for j in scene.joints])
     q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
-    laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com())
+    R_WB = plant.GetDefaultFloatingBaseBodyPose(object_body).rotation()
+    laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com(),
+                                    footprint_least_width(R_WB, scene.object_corners_B))
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).

@@ -102,6 +102,13 @@ def least_width_axes(xy):
     return directions[k], normals[k], float(widths[k])
 
 
+def footprint_least_width(R_WB, corners_B) -> float:
+    """The width across the least width of the footprint (seen from above) of the collision
+    corners `corners_B` of a body turned by R_WB; 0 for a line or a point."""
+    found = least_width_axes((np.asarray(corners_B) @ R_WB.matrix().T)[:, :2])
+    return 0.0 if found is None else float(found[2])
+
+
 def long_axis_angle(points, elongated_ratio):
     """The angle (rad) from the x axis to the long axis of the footprint of `points` (their
     projection on the xy plane of the frame they are given in), for a footprint at least

@@ -8,7 +8,7 @@ from pydrake.systems.analysis import Simulator
 
 from grasp import actions, hand
 from grasp.diagram import make_grasp_diagram
-from grasp.state import STATE_NAMES, least_width_axes, shape_turn
+from grasp.state import STATE_NAMES, footprint_least_width, least_width_axes, shape_turn
 
 J = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 FLEX = [J[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)]
@@ -271,6 +271,43 @@ def test_a_turn_climbs_to_its_clearance_above_an_object_beside_the_palm(config):
     plain = actions.make_action_laws(c, corners, np.zeros(3))["turn_cw"]
     assert np.array_equal(np.delete(plain(q_d, np.zeros(48), lambda: box_state, 0.02), 3),
                           np.delete(q_d, 3))
+
+
+def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
+    """With `wide_close_width_m` 7.5 cm, `close` moves the thumb toward `close_wide`'s angles
+    on an object 8 cm across its footprint's least width, the fingers toward `close`'s as
+    always; on one 7 cm across, toward `close`'s, as with the option off. The footprint's
+    least width, worked by hand on a box 10 cm along x, 6 along y, 10 tall: 6 cm, whatever
+    its turn about the vertical; stood on its side (a quarter turn about x) 10 × 10 cm, so
+    10; turned an eighth of a turn about x, 10 cm along x and (6 + 10)/√2 = 11.3 across."""
+    box = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.03, 0.03) for z in (0.0, 0.1)])
+    assert footprint_least_width(RotationMatrix(), box) == pytest.approx(0.06)
+    assert footprint_least_width(RotationMatrix.MakeZRotation(0.7), box) == pytest.approx(0.06)
+    assert footprint_least_width(RotationMatrix.MakeXRotation(np.pi / 2), box) == \
+        pytest.approx(0.10)
+    assert footprint_least_width(RotationMatrix.MakeXRotation(np.pi / 4), box) == \
+        pytest.approx(0.10)
+    assert footprint_least_width(RotationMatrix(), np.zeros((8, 3))) == 0.0
+    c = config.controller
+    c.wide_close_width_m = 0.075
+    thumb = [J[f"thumb_{j}"] for j in ("abd", "flex1", "flex2", "flex3")]
+    index = [J[f"index_flex{k}"] for k in (1, 2, 3)]
+
+    def closed(least_width_m):
+        law = actions.make_action_laws(c, box, np.zeros(3), least_width_m)["close"]
+        q = np.zeros(24)
+        for _ in range(100):  # 2 s: every joint reaches its goal
+            q = law(q, np.zeros(48), None, 0.02)
+        return q
+
+    goals_wide = [c.postures["close_wide"][f"thumb_{j}"] for j in ("abd", "flex1", "flex2", "flex3")]
+    goals_close = [c.postures["close"][f"thumb_{j}"] for j in ("abd", "flex1", "flex2", "flex3")]
+    assert goals_wide != goals_close
+    np.testing.assert_allclose(closed(0.08)[thumb], goals_wide, atol=1e-12)
+    np.testing.assert_allclose(closed(0.08)[index], [1.2, 1.4, 1.0], atol=1e-12)
+    np.testing.assert_allclose(closed(0.07)[thumb], goals_close, atol=1e-12)
+    c.wide_close_width_m = 0.0
+    np.testing.assert_allclose(closed(0.08)[thumb], goals_close, atol=1e-12)
 
 
 def test_a_basis_action_steps_the_command_and_bounds_the_palms_lead(config):

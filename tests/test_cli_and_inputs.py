@@ -182,6 +182,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("controller: {pinch_point_m: [0.03]}\n", "controller.pinch_point_m must be two finite numbers"),
     ("controller: {turn_clearance_m: -0.01}\n", "controller.turn_clearance_m must be a number >= 0"),
     ("controller: {low_pinch_depth_m: -0.01}\n", "controller.low_pinch_depth_m must be a number >= 0"),
+    ("controller: {wide_close_width_m: -0.01}\n",
+     "controller.wide_close_width_m must be a number >= 0"),
     ("controller: {grasp_centre_m: [0.06, 0.0, 0.03]}\n",
      "controller.grasp_centre_m must be two finite numbers"),
     # The validation set is never the test's draws.
@@ -225,6 +227,13 @@ def test_a_finger_action_without_its_posture_is_named():
     config = load_config()
     del config.controller.postures["pinch"]
     with pytest.raises(ConfigError, match="controller.postures has no posture 'pinch'"):
+        validate(config)
+    config = load_config()
+    config.controller.wide_close_width_m = 0.075
+    validate(config)
+    del config.controller.postures["close_wide"]
+    with pytest.raises(ConfigError, match="controller.wide_close_width_m is 0.075, but "
+                                          "controller.postures has no posture 'close_wide'"):
         validate(config)
 
 

@@ -21,6 +21,7 @@ controller:
   approach_speed_m_per_s: 0.12  # the learner alone's: demo.alone_approach_speed_m_per_s
   narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
   low_pinch_depth_m: 0.05  # a rod lying across the fingers: under it too, the palm this far above
+  wide_close_width_m: 0.075  # this wide across its footprint's least width: closed on with close_wide
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
@@ -64,6 +65,11 @@ controller:
       little_flex1: 1.20
       little_flex2: 1.40
       little_flex3: 1.00
+    close_wide:  # the thumb of `close` on a wide object (controller.wide_close_width_m)
+      thumb_abd: 0.20
+      thumb_flex1: 0.80
+      thumb_flex2: 0.30
+      thumb_flex3: 0.20
     adduct:
       thumb_abd: 0.0
       index_abd: 0.0
