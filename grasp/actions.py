@@ -38,7 +38,7 @@ class UnknownActionError(ValueError):
 
 # The basis actions, in the order of the `action` input's integer values.
 FINGER_ACTIONS = ("open", "close", "adduct", "abduct", "pinch")
-# The posture `close` drives a wide object toward (`controller.wide_reach_m`), over its own.
+# The posture `close` drives a wide object toward, over its own (`controller.wide_close_width_m`).
 WIDE_CLOSE = "close_wide"
 # Palm moves in the palm's heading: forward is toward the fingertips, left toward the thumb
 # (a right hand, palm down), all horizontal.

@@ -114,7 +114,7 @@ class ControllerConfig:
     # An object at least this wide across its footprint's least width at rest (a large ball,
     # a large cube, a tin) is closed on with the `close_wide` posture's joints over the close
     # posture's: a thumb that reaches down the object's near side, where the close posture's
-    # curls onto its top (0: never; README, "Basis actions").
+    # curls onto its top (0: never; README, "The test set").
     wide_close_width_m: float = 0.0  # default.yaml: 0.075, with its posture
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)

@@ -290,7 +290,8 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
     assert footprint_least_width(RotationMatrix(), np.zeros((8, 3))) == 0.0
     c = config.controller
     c.wide_close_width_m = 0.075
-    thumb = [J[f"thumb_{j}"] for j in ("abd", "flex1", "flex2", "flex3")]
+    thumb_joints = [f"thumb_{j}" for j in ("abd", "flex1", "flex2", "flex3")]
+    thumb = [J[j] for j in thumb_joints]
     index = [J[f"index_flex{k}"] for k in (1, 2, 3)]
 
     def closed(least_width_m):
@@ -300,8 +301,8 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
             q = law(q, np.zeros(48), None, 0.02)
         return q
 
-    goals_wide = [c.postures["close_wide"][f"thumb_{j}"] for j in ("abd", "flex1", "flex2", "flex3")]
-    goals_close = [c.postures["close"][f"thumb_{j}"] for j in ("abd", "flex1", "flex2", "flex3")]
+    goals_wide = [c.postures["close_wide"][j] for j in thumb_joints]
+    goals_close = [c.postures["close"][j] for j in thumb_joints]
     assert goals_wide != goals_close
     np.testing.assert_allclose(closed(0.08)[thumb], goals_wide, atol=1e-12)
     np.testing.assert_allclose(closed(0.08)[index], [1.2, 1.4, 1.0], atol=1e-12)
