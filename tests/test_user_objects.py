@@ -371,10 +371,11 @@ def test_a_can_is_held_once_the_thumb_opposes_the_four_fingers(write, config_nam
 @pytest.mark.parametrize("wide_close_width_m, lifted", [(0.075, True), (0.0, False)])
 def test_a_large_ball_is_lifted_once_the_thumb_reaches_down_its_near_side(wide_close_width_m,
                                                                           lifted):
-    # The test set's 9 cm ball (300 g), development draw 0 (friction 0.61). The close
-    # posture's thumb curls onto the ball's top, above its middle, and the ball slips out of
-    # the five segments holding it in the lift; the wide posture's (it is 9 cm across, wider
-    # than the 7.5 cm of the shipped config) reaches down its near side, and it is lifted.
+    # The test set's 9 cm ball (300 g), development draw 0 (friction 0.61). With the close
+    # posture's thumb, which curls onto the ball's upper part, four segments hold it closed
+    # (in force closure) and it slips out in the lift; with the wide posture's (the ball is
+    # 9 cm across, wider than the shipped 7.5 cm), which reaches down its near side, five
+    # hold it, and it is lifted.
     config = load_config()
     config.controller.wide_close_width_m = wide_close_width_m
     record = rules_trial(config, make_grasp_diagram(config, resolve_object("large_ball")))
