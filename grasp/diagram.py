@@ -143,6 +143,7 @@ class Scene:
     object_R_BS: object  # the frame the state reads the object's turn in (state.py), or None
     object_half_turn: bool  # its turn read modulo a half turn (state.reads_modulo_half_turn)
     object_quarter_turn: bool  # ... or a quarter turn (state.reads_modulo_quarter_turn)
+    object_least_width_m: float  # its footprint's least width (state.footprint_least_width)
     joints: list
     actuators: list
     q_start: np.ndarray
@@ -197,6 +198,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
                                    any_footprint=config.scene.symmetric_half_turn)
     quarter_turn = half_turn and config.scene.symmetric_quarter_turn and \
         reads_modulo_quarter_turn(X_MB.rotation(), obb_corners_B, object_body.default_com())
+    least_width = footprint_least_width(X_MB.rotation(), corners_B)  # placing only yaws it
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
     place_object(plant, object_body, X_MB, config.scene.object_xy_m,
@@ -213,7 +215,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
                  object_body=object_body, object_source=object_source,
                  object_corners_B=corners_B, object_R_BS=R_BS,
                  object_half_turn=half_turn, object_quarter_turn=quarter_turn,
-                 joints=joints, actuators=actuators, q_start=q_start)
+                 object_least_width_m=least_width, joints=joints, actuators=actuators,
+                 q_start=q_start)
 
 
 def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,
@@ -255,9 +258,8 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
     c = config.controller
     q_lower = np.array([j.position_lower_limits()[0] for j in scene.joints])
     q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
-    R_WB = plant.GetDefaultFloatingBaseBodyPose(object_body).rotation()
     laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com(),
-                                    footprint_least_width(R_WB, scene.object_corners_B))
+                                    scene.object_least_width_m)
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
