@@ -200,8 +200,8 @@ def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> boo
 
 def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
                  speed_m_per_s, narrow_reach_m=0.0, p_PN=None, low_pinch_depth_m=0.0):
-    """Brings the grasp centre over the object's centre of mass and the palm face onto its top;
-    for a narrow object (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the
+    """Brings the grasp centre over the object's centre of mass and the palm face onto its top
+    (`clearance_m` above it; below it, pressed on it, where negative); for a narrow object (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the
     grasp centre. With a `low_pinch_depth_m`, a thin object lying across the fingers goes
     under the pinch point too, and the palm stops no lower than that above its centre of mass,
     so that a low one (a rod lying) is pinched across its middle rather than the fingertips
@@ -245,7 +245,8 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
 def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0):
     """The control law of each basis action, by name. `least_width_m`: the object's footprint
     at rest across its least width (`state.footprint_least_width`), which decides whether
-    `close` drives the thumb of the wide posture (`controller.wide_close_width_m`)."""
+    `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
+    `approach` lands `controller.wide_press_m` lower."""
     c = controller_config
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
@@ -258,10 +259,13 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0)
         return posture_law(indices, goals, speeds)
     for name in FINGER_ACTIONS:
         laws[name] = drive_to(c.postures[name])  # config.validate checks that each has one
-    if 0 < c.wide_close_width_m <= least_width_m:  # the wide posture's joints over close's
+    wide = 0 < c.wide_close_width_m <= least_width_m
+    if wide:  # the wide posture's joints over close's
         laws["close"] = drive_to({**c.postures["close"], **c.postures[WIDE_CLOSE]})
+    # A wide object's top is landed on lower, pressed (`controller.wide_press_m`).
+    clearance_m = c.approach_clearance_m - (c.wide_press_m if wide else 0.0)
     laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.grasp_centre(c.grasp_centre_m),
-                                    c.approach_clearance_m, c.approach_align_tolerance_m,
+                                    clearance_m, c.approach_align_tolerance_m,
                                     c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,
                                     np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]),

@@ -116,6 +116,12 @@ class ControllerConfig:
     # posture's: a thumb that reaches down the object's near side, where the close posture's
     # curls onto its top (0: never; README, "The test set").
     wide_close_width_m: float = 0.0  # default.yaml: 0.075, with its posture
+    # ... and its palm lands this much lower, pressed on the object's top by its servo, so
+    # that the closing fingers reach farther down its far side and the palm above, the
+    # fingers and the thumb hold it where a push turned a ball out of fingers and thumb alone
+    # (0: landed on as any object; with wide_close_width_m 0 no object is wide; README, "The
+    # test set").
+    wide_press_m: float = 0.0  # default.yaml: 0.011
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -463,6 +469,9 @@ def validate(config: GraspConfig) -> GraspConfig:
         raise ConfigError(f"controller.wide_close_width_m is {c.wide_close_width_m}, but "
                           f"controller.postures has no posture {WIDE_CLOSE!r} to close a wide "
                           f"object with")
+    if not (math.isfinite(c.wide_press_m) and c.wide_press_m >= 0):
+        raise ConfigError(f"controller.wide_press_m must be a number >= 0 (0: landed on as any "
+                          f"object), got {c.wide_press_m}")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):

@@ -329,6 +329,8 @@ POLICY_SETTINGS = (
                   "m"),
     PolicySetting("controller.wide_close_width_m",
                   "closes on a wide object with controller.wide_close_width_m =", "m"),
+    PolicySetting("controller.wide_press_m",
+                  "lands on a wide object's top with controller.wide_press_m =", "m"),
 )
 
 
@@ -347,8 +349,8 @@ def _trained_settings(config_yaml):
     # A file written before an option was trained as the code before it acted: reading every
     # object's turn in its own frame (a ratio of 0) and over the whole circle, the grasp
     # centre under the finger roots, the wrist turned without the palm climbing, a rod lying
-    # under the grasp centre (and, by the field's default, a wide object closed on as any
-    # other).
+    # under the grasp centre (and, by the fields' defaults, a wide object closed and landed
+    # on as any other).
     before = GraspConfig()
     before.controller.turn_clearance_m = 0.0
     before.controller.low_pinch_depth_m = 0.0

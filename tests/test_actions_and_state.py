@@ -311,6 +311,36 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
     np.testing.assert_allclose(closed(0.08)[thumb], goals_close, atol=1e-12)
 
 
+def test_the_approach_lands_on_a_wide_objects_top_pressed(config):
+    """`approach` brings the palm down until its face is `approach_clearance_m` above the
+    object's top; on a wide object (`wide_close_width_m`), `wide_press_m` lower. Worked by
+    hand on the box above, 10 cm tall, at rest at the origin: the palm's height (its frame at
+    the middle of its thickness) ends at 0.10 + 0.004 + 0.0125 = 0.1165 m, and 1 cm lower,
+    0.1065 m, pressed, where the box counts as wide."""
+    box = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.03, 0.03) for z in (0.0, 0.1)])
+    at_rest = np.zeros(13)
+    at_rest[0] = 1.0  # the identity quaternion, at the origin, still
+    c = config.controller
+    c.approach_clearance_m, c.wide_close_width_m, c.wide_press_m = 0.004, 0.075, 0.01
+    assert hand.PALM_HALF_THICKNESS_M == 0.0125
+
+    def landed(least_width_m):
+        law = actions.make_action_laws(c, box, np.zeros(3), least_width_m)["approach"]
+        q = np.zeros(24)
+        q[actions.PALM_Z] = 0.3
+        for _ in range(400):  # 8 s: across, then down, 2.4 mm a step
+            q = law(q, np.zeros(48), lambda: at_rest, 0.02)
+        return q
+
+    wide, narrow = landed(0.08), landed(0.07)
+    assert wide[actions.PALM_Z] == pytest.approx(0.1065, abs=1e-12)
+    assert narrow[actions.PALM_Z] == pytest.approx(0.1165, abs=1e-12)
+    # Only its height differs: the grasp centre is brought over the object's centre either way.
+    np.testing.assert_allclose(wide[:2], narrow[:2], atol=1e-12)
+    c.wide_press_m = 0.0
+    assert landed(0.08)[actions.PALM_Z] == pytest.approx(0.1165, abs=1e-12)
+
+
 def test_a_basis_action_steps_the_command_and_bounds_the_palms_lead(config):
     """`lift` at 0.12 m/s for one 20 ms period raises the palm target 2.4 mm; a target that
     would run more than the lead limit ahead of the measured palm is held back to it."""

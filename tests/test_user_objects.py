@@ -383,6 +383,24 @@ def test_a_large_ball_is_lifted_once_the_thumb_reaches_down_its_near_side(wide_c
     assert record["lift_success"] is lifted, record
 
 
+@pytest.mark.parametrize("wide_press_m, held", [(0.011, True), (0.0, False)])
+def test_a_wide_ball_pressed_under_the_palm_is_held_through_the_pushes(write, wide_press_m,
+                                                                      held):
+    # A ball 10.4 cm across, 350 g, no drake: tags (made for this, not one of the test set),
+    # development draw 0. Landed on as any object, the palm stops above it, the closing
+    # fingers roll it toward the thumb and hold it at its equator, and the pushes turn it out
+    # of that grip; landed on 1.1 cm lower (`controller.wide_press_m`), the palm presses its
+    # top and it is held through them.
+    from grasp.test_set import TestObject, sdf
+
+    config = load_config()
+    config.controller.wide_press_m = wide_press_m
+    ball = write("ball", sdf(TestObject("ball", "sphere", (0.052,), 0.35, False)))
+    record = rules_trial(config, make_grasp_diagram(config, resolve_object(ball)))
+    assert record["error"] is None and record["lift_success"], record
+    assert record["shake_success"] is held, record
+
+
 # A zucchini as a user might write it: a capsule 3.6 cm across and 17.6 cm long lying along
 # the body's x, 150 g, no drake: tags (the shipped banana lies along its y).
 ZUCCHINI_SDF = """<?xml version="1.0"?>

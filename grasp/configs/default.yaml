@@ -22,6 +22,7 @@ controller:
   narrow_reach_m: 0.018  # narrower than this along both palm axes: under the pinch point
   low_pinch_depth_m: 0.05  # a rod lying across the fingers: under it too, the palm this far above
   wide_close_width_m: 0.075  # this wide across its footprint's least width: closed on with close_wide
+  wide_press_m: 0.011  # ... and landed on 1.1 cm lower, the palm pressed on its top (README)
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
