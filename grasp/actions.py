@@ -201,11 +201,12 @@ def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> boo
 def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
                  speed_m_per_s, narrow_reach_m=0.0, p_PN=None, low_pinch_depth_m=0.0):
     """Brings the grasp centre over the object's centre of mass and the palm face onto its top
-    (`clearance_m` above it; below it, pressed on it, where negative); for a narrow object (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the
-    grasp centre. With a `low_pinch_depth_m`, a thin object lying across the fingers goes
-    under the pinch point too, and the palm stops no lower than that above its centre of mass,
-    so that a low one (a rod lying) is pinched across its middle rather than the fingertips
-    meeting the table (0: neither).
+    (`clearance_m` above it; where negative, below it: pressed on it); for a narrow object
+    (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the grasp centre. With a
+    `low_pinch_depth_m`, a thin object lying across the fingers goes under the pinch point too,
+    and the palm stops no lower than that above its centre of mass, so that a low one (a rod
+    lying) is pinched across its middle rather than the fingertips meeting the table (0:
+    neither).
 
     While the grasp centre is more than `align_tolerance_m` away horizontally, the palm does not
     descend (and climbs to `safe_height_m` above the landing height), so an approach from beside
