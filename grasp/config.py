@@ -116,11 +116,10 @@ class ControllerConfig:
     # posture's: a thumb that reaches down the object's near side, where the close posture's
     # curls onto its top (0: never; README, "The test set").
     wide_close_width_m: float = 0.0  # default.yaml: 0.075, with its posture
-    # ... and its palm lands this much lower, pressed on the object's top by its servo, so
-    # that the closing fingers reach farther down its far side and the palm above, the
-    # fingers and the thumb hold it where a push turned a ball out of fingers and thumb alone
-    # (0: landed on as any object; with wide_close_width_m 0 no object is wide; README, "The
-    # test set").
+    # ... and its palm lands this much lower, pressed on the object's top by its servo: the
+    # palm above, the fingers and the thumb then hold it together, where fingers and thumb
+    # alone let a push turn a ball out (0: landed on as any object; with wide_close_width_m 0
+    # no object is wide; README, "The test set").
     wide_press_m: float = 0.0  # default.yaml: 0.011
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)

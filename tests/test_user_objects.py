@@ -387,10 +387,10 @@ def test_a_large_ball_is_lifted_once_the_thumb_reaches_down_its_near_side(wide_c
 def test_a_wide_ball_pressed_under_the_palm_is_held_through_the_pushes(write, wide_press_m,
                                                                       held):
     # A ball 10.4 cm across, 350 g, no drake: tags (made for this, not one of the test set),
-    # development draw 0. Landed on as any object, the palm stops above it, the closing
-    # fingers roll it toward the thumb and hold it at its equator, and the pushes turn it out
-    # of that grip; landed on 1.1 cm lower (`controller.wide_press_m`), the palm presses its
-    # top and it is held through them.
+    # development draw 0. Landed on as any object, the palm stops above it and the pushes turn
+    # it out of the fingers' and the thumb's grip (as traced on the test set's large ball: held
+    # at its equator, the palm touching nothing); landed on 1.1 cm lower
+    # (`controller.wide_press_m`), the palm presses its top and it is held through them.
     from grasp.test_set import TestObject, sdf
 
     config = load_config()
