@@ -13,6 +13,10 @@ from grasp.state import STATE_NAMES, footprint_least_width, least_width_axes, sh
 J = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 FLEX = [J[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)]
 FINGER_ABD = [J[f"{d}_abd"] for d in hand.FINGERS]
+# The corners of a box 10 cm along x, 6 along y, 10 tall, standing at the origin: the wide
+# close's and the press's tests work their figures out on it.
+WIDE_TEST_BOX = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.03, 0.03)
+                          for z in (0.0, 0.1)])
 
 
 def _run(config, action, seconds=0.3, start_posture="open", wrist=0.0):
@@ -280,7 +284,7 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
     least width, worked by hand on a box 10 cm along x, 6 along y, 10 tall: 6 cm, whatever
     its turn about the vertical; stood on its side (a quarter turn about x) 10 × 10 cm, so
     10; turned an eighth of a turn about x, 10 cm along x and (6 + 10)/√2 = 11.3 across."""
-    box = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.03, 0.03) for z in (0.0, 0.1)])
+    box = WIDE_TEST_BOX
     assert footprint_least_width(RotationMatrix(), box) == pytest.approx(0.06)
     assert footprint_least_width(RotationMatrix.MakeZRotation(0.7), box) == pytest.approx(0.06)
     assert footprint_least_width(RotationMatrix.MakeXRotation(np.pi / 2), box) == \
@@ -317,7 +321,7 @@ def test_the_approach_lands_on_a_wide_objects_top_pressed(config):
     hand on the box above, 10 cm tall, at rest at the origin: the palm's height (its frame at
     the middle of its thickness) ends at 0.10 + 0.004 + 0.0125 = 0.1165 m, and 1 cm lower,
     0.1065 m, pressed, where the box counts as wide."""
-    box = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.03, 0.03) for z in (0.0, 0.1)])
+    box = WIDE_TEST_BOX
     at_rest = np.zeros(13)
     at_rest[0] = 1.0  # the identity quaternion, at the origin, still
     c = config.controller
