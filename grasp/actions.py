@@ -243,11 +243,21 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     return law
 
 
-def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0):
+def object_grasp_centre_m(controller_config, height_m) -> list:
+    """Where along the palm's face (x, y in P) the approach brings an object `height_m` tall
+    at rest: `controller.tall_grasp_centre_m` for a tall one (`controller.tall_height_m`),
+    else `controller.grasp_centre_m`."""
+    c = controller_config
+    tall = 0 < c.tall_height_m <= height_m
+    return list(c.tall_grasp_centre_m if tall else c.grasp_centre_m)
+
+
+def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0, height_m=0.0):
     """The control law of each basis action, by name. `least_width_m`: the object's footprint
     at rest across its least width (`state.footprint_least_width`), which decides whether
     `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
-    `approach` lands `controller.wide_press_m` lower."""
+    `approach` lands `controller.wide_press_m` lower; `height_m`, its height at rest, where
+    along the palm `approach` brings it (`object_grasp_centre_m`)."""
     c = controller_config
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
@@ -265,7 +275,8 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0)
         laws["close"] = drive_to({**c.postures["close"], **c.postures[WIDE_CLOSE]})
     # A wide object's top is landed on lower, pressed (`controller.wide_press_m`).
     clearance_m = c.approach_clearance_m - (c.wide_press_m if wide else 0.0)
-    laws["approach"] = approach_law(corners_B, p_BoBcm_B, hand.grasp_centre(c.grasp_centre_m),
+    centre = hand.grasp_centre(object_grasp_centre_m(c, height_m))
+    laws["approach"] = approach_law(corners_B, p_BoBcm_B, centre,
                                     clearance_m, c.approach_align_tolerance_m,
                                     c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,

@@ -121,6 +121,12 @@ class ControllerConfig:
     # alone let a push turn a ball out (0: landed on as any object; with wide_close_width_m 0
     # no object is wide; README, "The test set").
     wide_press_m: float = 0.0  # default.yaml: 0.011
+    # An object at least this tall at rest (a tall can, a bottle, a carton) is brought under
+    # `tall_grasp_centre_m` instead: 1 cm nearer the thumb, so that on a can 6.8 cm across
+    # the thumb meets its near side rather than pressing down on its rim, and the fingers no
+    # longer lean it over (0: never; README, "The test set").
+    tall_height_m: float = 0.0  # default.yaml: 0.125
+    tall_grasp_centre_m: list[float] = field(default_factory=lambda: [0.05, 0.0])
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -446,12 +452,11 @@ def validate(config: GraspConfig) -> GraspConfig:
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m",
                  "approach_speed_m_per_s"):
         _check_positive(f"controller.{name}", getattr(c, name))
-    if len(c.pinch_point_m) != 2 or not all(math.isfinite(v) for v in c.pinch_point_m):
-        raise ConfigError(f"controller.pinch_point_m must be two finite numbers (x, y in the "
-                          f"palm frame, m), got {c.pinch_point_m}")
-    if len(c.grasp_centre_m) != 2 or not all(math.isfinite(v) for v in c.grasp_centre_m):
-        raise ConfigError(f"controller.grasp_centre_m must be two finite numbers (x, y in the "
-                          f"palm frame, m), got {c.grasp_centre_m}")
+    for name in ("pinch_point_m", "grasp_centre_m", "tall_grasp_centre_m"):
+        xy = getattr(c, name)
+        if len(xy) != 2 or not all(math.isfinite(v) for v in xy):
+            raise ConfigError(f"controller.{name} must be two finite numbers (x, y in the palm "
+                              f"frame, m), got {xy}")
     if not (math.isfinite(c.turn_clearance_m) and c.turn_clearance_m >= 0):
         raise ConfigError(f"controller.turn_clearance_m must be a number >= 0 (0: never), got "
                           f"{c.turn_clearance_m}")
@@ -471,6 +476,9 @@ def validate(config: GraspConfig) -> GraspConfig:
     if not (math.isfinite(c.wide_press_m) and c.wide_press_m >= 0):
         raise ConfigError(f"controller.wide_press_m must be a number >= 0 (0: landed on as any "
                           f"object), got {c.wide_press_m}")
+    if not (math.isfinite(c.tall_height_m) and c.tall_height_m >= 0):
+        raise ConfigError(f"controller.tall_height_m must be a number >= 0 (0: never), got "
+                          f"{c.tall_height_m}")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):

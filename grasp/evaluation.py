@@ -331,6 +331,10 @@ POLICY_SETTINGS = (
                   "closes on a wide object with controller.wide_close_width_m =", "m"),
     PolicySetting("controller.wide_press_m",
                   "lands on a wide object's top with controller.wide_press_m =", "m"),
+    PolicySetting("controller.tall_height_m",
+                  "brings a tall object nearer the thumb with controller.tall_height_m =", "m"),
+    PolicySetting("controller.tall_grasp_centre_m",
+                  "brings a tall object under controller.tall_grasp_centre_m =", "m"),
 )
 
 

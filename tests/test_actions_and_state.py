@@ -150,8 +150,11 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, yaw
         assert state[STATE_NAMES.index("gap_PO_z")] == pytest.approx(on_top, abs=0.003)
     else:
         assert gap == pytest.approx(on_top, abs=0.003)
-    config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object
-    np.testing.assert_allclose(landed(config)[:2], config.controller.grasp_centre_m, atol=0.003)
+    config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object (the
+    # 15 cm cylinder's a tall object's, controller.tall_height_m being 12.5 cm)
+    centre = config.controller.tall_grasp_centre_m if name == "thin_cylinder" else \
+        config.controller.grasp_centre_m
+    np.testing.assert_allclose(landed(config)[:2], centre, atol=0.003)
 
 
 def test_an_object_goes_under_the_pinch_if_thin_across_its_least_width_and_the_fingers():
@@ -343,6 +346,40 @@ def test_the_approach_lands_on_a_wide_objects_top_pressed(config):
     np.testing.assert_allclose(wide[:2], narrow[:2], atol=1e-12)
     c.wide_press_m = 0.0
     assert landed(0.08)[actions.PALM_Z] == pytest.approx(0.1165, abs=1e-12)
+
+
+def test_the_approach_brings_a_tall_object_nearer_the_thumb(config):
+    """`approach` brings the grasp centre over the object's centre of mass: on an object at
+    least `tall_height_m` tall, `tall_grasp_centre_m`'s. Worked by hand on a box 6 × 6 cm
+    across and 20 cm tall, its base at the origin, the wrist unturned (the palm's x along the
+    world's): the palm's centre ends 6 cm behind the object's, at x = -0.06 m, or 5 cm,
+    x = -0.05 m, where it counts as tall; its face 4 mm above the top either way, at
+    0.20 + 0.004 + 0.0125 = 0.2165 m."""
+    box = np.array([(x, y, z) for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (0.0, 0.2)])
+    at_rest = np.zeros(13)
+    at_rest[0] = 1.0
+    c = config.controller
+    c.approach_clearance_m, c.grasp_centre_m = 0.004, [0.06, 0.0]
+    c.tall_height_m, c.tall_grasp_centre_m = 0.125, [0.05, 0.0]
+
+    def landed(height_m):
+        law = actions.make_action_laws(c, box, np.array([0.0, 0.0, 0.1]), 0.06,
+                                       height_m)["approach"]
+        q = np.zeros(24)
+        q[actions.PALM_Z] = 0.4
+        for _ in range(500):
+            q = law(q, np.zeros(48), lambda: at_rest, 0.02)
+        return q
+
+    tall, short = landed(0.20), landed(0.11)  # q[0], q[1]: the palm's x and y
+    assert tall[0] == pytest.approx(-0.05, abs=1e-12)
+    assert short[0] == pytest.approx(-0.06, abs=1e-12)
+    for q in (tall, short):
+        assert q[1] == pytest.approx(0.0, abs=1e-12)
+        assert q[actions.PALM_Z] == pytest.approx(0.2165, abs=1e-12)
+    assert actions.object_grasp_centre_m(c, 0.125) == [0.05, 0.0]  # the threshold counts
+    c.tall_height_m = 0.0
+    assert landed(0.20)[0] == pytest.approx(-0.06, abs=1e-12)
 
 
 def test_a_basis_action_steps_the_command_and_bounds_the_palms_lead(config):

@@ -185,6 +185,9 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("controller: {wide_close_width_m: -0.01}\n",
      "controller.wide_close_width_m must be a number >= 0"),
     ("controller: {wide_press_m: -0.01}\n", "controller.wide_press_m must be a number >= 0"),
+    ("controller: {tall_height_m: -0.12}\n", "controller.tall_height_m must be a number >= 0"),
+    ("controller: {tall_grasp_centre_m: [0.05]}\n",
+     "controller.tall_grasp_centre_m must be two finite numbers"),
     ("controller: {grasp_centre_m: [0.06, 0.0, 0.03]}\n",
      "controller.grasp_centre_m must be two finite numbers"),
     # The validation set is never the test's draws.

@@ -486,7 +486,9 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     config.controller.turn_clearance_m = config.controller.low_pinch_depth_m = 0.0
     config.controller.wide_close_width_m = 0.0  # ... and closes on a wide object as on any
     config.controller.wide_press_m = 0.0  # ... and lands on it as on any
-    readings, halves, centres, climbs, pinches, wides, presses = [], [], [], [], [], [], []
+    config.controller.tall_height_m = 0.0  # ... and brings a tall one where it brings any
+    readings, halves, centres, climbs, pinches, wides, presses, talls = \
+        [], [], [], [], [], [], [], []
     for text in (None, "framed", "before"):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
         trained = load_config()
@@ -496,6 +498,8 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         trained.controller.low_pinch_depth_m = 0.05
         trained.controller.wide_close_width_m = 0.075
         trained.controller.wide_press_m = 0.01
+        trained.controller.tall_height_m = 0.12
+        trained.controller.tall_grasp_centre_m = [0.045, 0.0]
         if text is not None:
             q.metadata["config_yaml"] = config_to_yaml(trained)
         if text == "before":
@@ -504,7 +508,8 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
                 line for line in lines if "elongated_ratio" not in line
                 and "half_turn" not in line and "grasp_centre_m" not in line
                 and "turn_clearance_m" not in line and "low_pinch_depth_m" not in line
-                and "wide_close_width_m" not in line and "wide_press_m" not in line)
+                and "wide_close_width_m" not in line and "wide_press_m" not in line
+                and "tall_" not in line)
         acting = config_for_policy(config, GreedyPolicy(q))
         readings.append(acting.scene.elongated_ratio)
         halves.append((acting.scene.elongated_half_turn, acting.scene.symmetric_half_turn))
@@ -513,6 +518,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         pinches.append(acting.controller.low_pinch_depth_m)
         wides.append(acting.controller.wide_close_width_m)
         presses.append(acting.controller.wide_press_m)
+        talls.append((acting.controller.tall_height_m, acting.controller.tall_grasp_centre_m))
     assert readings == [2.0, 0.0, 0.0]
     # Its turns climb, and it pinches a rod lying, as it was trained to, whatever the
     # evaluation's config says; a file from before the options did neither.
@@ -520,6 +526,9 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     assert pinches == [0.0, 0.05, 0.0]
     assert wides == [0.0, 0.075, 0.0]  # and closes on a wide object as it was trained to
     assert presses == [0.0, 0.01, 0.0]  # and lands on one so
+    # ... and brings a tall object where it was trained to (a file from before: as any).
+    assert [height for height, _ in talls] == [0.0, 0.12, 0.0]
+    assert talls[1][1] == [0.045, 0.0]
     # An elongated or symmetric object's turn read modulo a half turn, but by a file from
     # before the options.
     assert halves == [(True, True), (True, True), (False, False)]

@@ -346,7 +346,8 @@ def under_the_finger_roots(config):
     config.controller.grasp_centre_m = [0.045, 0.0]
     for rule in config.learner.strategies:
         rule.where = rule.where.replace("p_PO_x > 0.05 and p_PO_x < 0.07",
-                                        "p_PO_x > 0.035 and p_PO_x < 0.055")
+                                        "p_PO_x > 0.035 and p_PO_x < 0.055").replace(
+            "p_PO_x > 0.04 and p_PO_x < 0.07", "p_PO_x > 0.025 and p_PO_x < 0.055")
     return config
 
 
@@ -399,6 +400,24 @@ def test_a_wide_ball_pressed_under_the_palm_is_held_through_the_pushes(write, wi
     record = rules_trial(config, make_grasp_diagram(config, resolve_object(ball)))
     assert record["error"] is None and record["lift_success"], record
     assert record["shake_success"] is held, record
+
+
+@pytest.mark.parametrize("tall_height_m, held", [(0.125, True), (0.0, False)])
+def test_a_tall_can_is_held_once_brought_nearer_the_thumb(write, tall_height_m, held):
+    # A can 6.8 cm across, 17 cm tall and 450 g (made for this, not one of the test set),
+    # development draw 0. Under the grasp centre the thumb's tip presses down on its near rim
+    # while the fingertips push its far side 4 cm lower: it leans 6-7 degrees on the table
+    # and drops out as the lift begins. Brought 1 cm nearer the thumb
+    # (`controller.tall_grasp_centre_m`, the can being taller than `tall_height_m`), it is
+    # lifted and held through the pushes.
+    from grasp.test_set import TestObject, sdf
+
+    config = load_config()
+    config.controller.tall_height_m = tall_height_m
+    can = write("tall", sdf(TestObject("tall", "cylinder", (0.034, 0.17), 0.45, True)))
+    record = rules_trial(config, make_grasp_diagram(config, resolve_object(can)))
+    assert record["error"] is None
+    assert record["lift_success"] is held and record["shake_success"] is held, record
 
 
 # A zucchini as a user might write it: a capsule 3.6 cm across and 17.6 cm long lying along

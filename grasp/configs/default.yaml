@@ -23,6 +23,8 @@ controller:
   low_pinch_depth_m: 0.05  # a rod lying across the fingers: under it too, the palm this far above
   wide_close_width_m: 0.075  # this wide across its footprint's least width: closed on with close_wide
   wide_press_m: 0.011  # ... and landed on 1.1 cm lower, the palm pressed on its top (README)
+  tall_height_m: 0.125  # this tall at rest: brought under tall_grasp_centre_m (README)
+  tall_grasp_centre_m: [0.05, 0.0]  # 1 cm nearer the thumb than grasp_centre_m
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
@@ -130,7 +132,8 @@ learner:
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
   # close once the palm has come to rest on it with the grasp centre over it (gap_PO_z, the
   # palm's height above the object's top, under 2 cm: the approach lands at 1.65 cm; read as
-  # p_PO_z < 0.07 it held on the box, never on an 11 cm can), and keep closing;
+  # p_PO_z < 0.07 it held on the box, never on an 11 cm can; p_PO_x from 4 to 7 cm: either
+  # grasp centre, 6 cm or a tall object's 5, within the approach's 1 cm), and keep closing;
   # a thin object (the palm at rest less than 5 cm above its centre of mass) reaching across
   # the fingers beyond the palm's half-width (e_PO_y > 4.5 cm) is pinched between thumb and
   # index instead of wrapped (the banana: lift 70% wrapped, 100% pinched, shake 35% and 50%;
@@ -145,7 +148,7 @@ learner:
     - {where: "yaw_HO > 0.2 and q_index_2 < 0.2", prefer: turn_ccw, by: 30.0}
     - {where: "yaw_HO < -0.2 and q_index_2 < 0.2", prefer: turn_cw, by: 30.0}
     - {where: "abs(yaw_HO) <= 0.2 and q_index_2 < 0.2", prefer: approach, by: 20.0}
-    - {where: "abs(yaw_HO) <= 0.2 and gap_PO_z < 0.02 and abs(v_PO_z) < 0.01 and p_PO_x > 0.05 and p_PO_x < 0.07 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
+    - {where: "abs(yaw_HO) <= 0.2 and gap_PO_z < 0.02 and abs(v_PO_z) < 0.01 and p_PO_x > 0.04 and p_PO_x < 0.07 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: close, by: 40.0}
     - {where: "q_index_2 >= 0.2", prefer: close, by: 60.0}
     - {where: "abs(yaw_HO) <= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045 and abs(v_PO_z) < 0.01 and p_PO_x > 0.05 and p_PO_x < 0.07 and abs(p_PO_y) < 0.01 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.05 and e_PO_y > 0.045", prefer: pinch, by: 80.0}
