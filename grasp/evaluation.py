@@ -354,7 +354,7 @@ def _trained_settings(config_yaml):
     # object's turn in its own frame (a ratio of 0) and over the whole circle, the grasp
     # centre under the finger roots, the wrist turned without the palm climbing, a rod lying
     # under the grasp centre (and, by the fields' defaults, a wide object closed and landed
-    # on as any other).
+    # on as any other, a tall one brought where any other is).
     before = GraspConfig()
     before.controller.turn_clearance_m = 0.0
     before.controller.low_pinch_depth_m = 0.0
