@@ -122,9 +122,10 @@ class ControllerConfig:
     # no object is wide; README, "The test set").
     wide_press_m: float = 0.0  # default.yaml: 0.011
     # An object at least this tall at rest (a tall can, a bottle, a carton) is brought under
-    # `tall_grasp_centre_m` instead: 1 cm nearer the thumb, so that on a can 6.8 cm across
-    # the thumb meets its near side rather than pressing down on its rim, and the fingers no
-    # longer lean it over (0: never; README, "The test set").
+    # `tall_grasp_centre_m` instead, 1 cm nearer the thumb: there the closing digits' pushes
+    # on a can 6.8 cm across balance, and it stands, where under the grasp centre they lean
+    # it over on the table, their push's lever its height, and it drops out in the lift
+    # (0: never; README, "The test set").
     tall_height_m: float = 0.0  # default.yaml: 0.125
     tall_grasp_centre_m: list[float] = field(default_factory=lambda: [0.05, 0.0])
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.

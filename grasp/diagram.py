@@ -218,8 +218,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
                  object_corners_B=corners_B, object_R_BS=R_BS,
                  object_half_turn=half_turn, object_quarter_turn=quarter_turn,
                  object_least_width_m=least_width, object_height_m=height, joints=joints,
-                 actuators=actuators,
-                 q_start=q_start)
+                 actuators=actuators, q_start=q_start)
 
 
 def make_grasp_diagram(config: GraspConfig, object_source: ObjectSource = None,

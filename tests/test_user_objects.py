@@ -406,8 +406,8 @@ def test_a_wide_ball_pressed_under_the_palm_is_held_through_the_pushes(write, wi
 def test_a_tall_can_is_held_once_brought_nearer_the_thumb(write, tall_height_m, held):
     # A can 6.8 cm across, 17 cm tall and 450 g (made for this, not one of the test set),
     # development draw 0. Under the grasp centre the thumb's tip presses down on its near rim
-    # while the fingertips push its far side 4 cm lower: it leans 6-7 degrees on the table
-    # and drops out as the lift begins. Brought 1 cm nearer the thumb
+    # while the fingertips push its far side 4 cm lower: it leans over on the table and drops
+    # out as the lift begins. Brought 1 cm nearer the thumb
     # (`controller.tall_grasp_centre_m`, the can being taller than `tall_height_m`), it is
     # lifted and held through the pushes.
     from grasp.test_set import TestObject, sdf
