@@ -924,5 +924,8 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "decision_period_s": acting.decision_period_s,
             "approach_speed_m_per_s": acting.controller.approach_speed_m_per_s,
             "grasp_centre_m": list(acting.controller.grasp_centre_m),
+            # ... and, for an object this tall at rest or taller, this one instead
+            "tall_height_m": acting.controller.tall_height_m,
+            "tall_grasp_centre_m": list(acting.controller.tall_grasp_centre_m),
             "ranges": ranges_out, "replayed_from": dict(replayed_from or {}),
             "per_trial": records}

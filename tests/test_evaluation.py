@@ -431,6 +431,8 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
     trained = load_config()
     trained.decision_period_s = 0.5
     trained.controller.approach_speed_m_per_s = 0.24
+    trained.controller.tall_height_m = 0.2  # the box, 10 cm, is brought where it always is
+    trained.controller.tall_grasp_centre_m = [0.045, 0.0]
     q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1e6)
     q.add(np.zeros(STATE_SIZE))
     q.values[0, ACTION_NAMES.index("approach")] = 1.0
@@ -451,6 +453,8 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
         result = evaluate(config, resolve_object("box"), _TimedPolicy(policy), 1, 3, workers=1,
                           out=lambda _: None)
         assert (result["decision_period_s"], result["approach_speed_m_per_s"]) == (period, speed)
+        assert (result["tall_height_m"], result["tall_grasp_centre_m"]) == (
+            (0.2, [0.045, 0.0]) if name == "slow" else (0.125, [0.05, 0.0]))
         assert _TimedPolicy.asked == times
     # The caller's config is left as it was.
     assert (config.decision_period_s, config.controller.approach_speed_m_per_s) == (0.1, 0.12)
