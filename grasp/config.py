@@ -458,18 +458,11 @@ def validate(config: GraspConfig) -> GraspConfig:
         if len(xy) != 2 or not all(math.isfinite(v) for v in xy):
             raise ConfigError(f"controller.{name} must be two finite numbers (x, y in the palm "
                               f"frame, m), got {xy}")
-    if not (math.isfinite(c.turn_clearance_m) and c.turn_clearance_m >= 0):
-        raise ConfigError(f"controller.turn_clearance_m must be a number >= 0 (0: never), got "
-                          f"{c.turn_clearance_m}")
-    if not (math.isfinite(c.narrow_reach_m) and c.narrow_reach_m >= 0):
-        raise ConfigError(f"controller.narrow_reach_m must be a number >= 0 (0: never), got "
-                          f"{c.narrow_reach_m}")
-    if not (math.isfinite(c.low_pinch_depth_m) and c.low_pinch_depth_m >= 0):
-        raise ConfigError(f"controller.low_pinch_depth_m must be a number >= 0 (0: never), got "
-                          f"{c.low_pinch_depth_m}")
-    if not (math.isfinite(c.wide_close_width_m) and c.wide_close_width_m >= 0):
-        raise ConfigError(f"controller.wide_close_width_m must be a number >= 0 (0: never), got "
-                          f"{c.wide_close_width_m}")
+    for name in ("turn_clearance_m", "narrow_reach_m", "low_pinch_depth_m",
+                 "wide_close_width_m", "tall_height_m"):
+        value = getattr(c, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"controller.{name} must be a number >= 0 (0: never), got {value}")
     if c.wide_close_width_m > 0 and WIDE_CLOSE not in c.postures:
         raise ConfigError(f"controller.wide_close_width_m is {c.wide_close_width_m}, but "
                           f"controller.postures has no posture {WIDE_CLOSE!r} to close a wide "
@@ -477,9 +470,6 @@ def validate(config: GraspConfig) -> GraspConfig:
     if not (math.isfinite(c.wide_press_m) and c.wide_press_m >= 0):
         raise ConfigError(f"controller.wide_press_m must be a number >= 0 (0: landed on as any "
                           f"object), got {c.wide_press_m}")
-    if not (math.isfinite(c.tall_height_m) and c.tall_height_m >= 0):
-        raise ConfigError(f"controller.tall_height_m must be a number >= 0 (0: never), got "
-                          f"{c.tall_height_m}")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):
