@@ -17,6 +17,19 @@ FINGER_ABD = [J[f"{d}_abd"] for d in hand.FINGERS]
 # close's and the press's tests work their figures out on it.
 WIDE_TEST_BOX = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.03, 0.03)
                           for z in (0.0, 0.1)])
+# An object at rest at the origin, unturned (the identity quaternion), still.
+AT_REST = np.array([1.0] + [0.0] * 12)
+
+
+def driven(law, periods, palm_z=0.0, object_state=AT_REST):
+    """The hand's 24 targets after `periods` control periods (20 ms) of an action's `law`,
+    from every joint at 0 but the palm's height at `palm_z`, the object held at
+    `object_state`."""
+    q = np.zeros(24)
+    q[actions.PALM_Z] = palm_z
+    for _ in range(periods):
+        q = law(q, np.zeros(48), lambda: object_state, 0.02)
+    return q
 
 
 def _run(config, action, seconds=0.3, start_posture="open", wrist=0.0):
@@ -301,12 +314,9 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
     thumb = [J[j] for j in thumb_joints]
     index = [J[f"index_flex{k}"] for k in (1, 2, 3)]
 
-    def closed(least_width_m):
-        law = actions.make_action_laws(c, box, np.zeros(3), least_width_m)["close"]
-        q = np.zeros(24)
-        for _ in range(100):  # 2 s: every joint reaches its goal
-            q = law(q, np.zeros(48), None, 0.02)
-        return q
+    def closed(least_width_m):  # 2 s: every joint reaches its goal
+        return driven(actions.make_action_laws(c, box, np.zeros(3), least_width_m)["close"],
+                      100)
 
     goals_wide = [c.postures["close_wide"][j] for j in thumb_joints]
     goals_close = [c.postures["close"][j] for j in thumb_joints]
@@ -325,19 +335,13 @@ def test_the_approach_lands_on_a_wide_objects_top_pressed(config):
     the middle of its thickness) ends at 0.10 + 0.004 + 0.0125 = 0.1165 m, and 1 cm lower,
     0.1065 m, pressed, where the box counts as wide."""
     box = WIDE_TEST_BOX
-    at_rest = np.zeros(13)
-    at_rest[0] = 1.0  # the identity quaternion, at the origin, still
     c = config.controller
     c.approach_clearance_m, c.wide_close_width_m, c.wide_press_m = 0.004, 0.075, 0.01
     assert hand.PALM_HALF_THICKNESS_M == 0.0125
 
-    def landed(least_width_m):
-        law = actions.make_action_laws(c, box, np.zeros(3), least_width_m)["approach"]
-        q = np.zeros(24)
-        q[actions.PALM_Z] = 0.3
-        for _ in range(400):  # 8 s: across, then down, 2.4 mm a step
-            q = law(q, np.zeros(48), lambda: at_rest, 0.02)
-        return q
+    def landed(least_width_m):  # 8 s: across, then down, 2.4 mm a step
+        return driven(actions.make_action_laws(c, box, np.zeros(3), least_width_m)["approach"],
+                      400, palm_z=0.3)
 
     wide, narrow = landed(0.08), landed(0.07)
     assert wide[actions.PALM_Z] == pytest.approx(0.1065, abs=1e-12)
@@ -356,20 +360,13 @@ def test_the_approach_brings_a_tall_object_nearer_the_thumb(config):
     x = -0.05 m, where it counts as tall; its face 4 mm above the top either way, at
     0.20 + 0.004 + 0.0125 = 0.2165 m."""
     box = np.array([(x, y, z) for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (0.0, 0.2)])
-    at_rest = np.zeros(13)
-    at_rest[0] = 1.0
     c = config.controller
     c.approach_clearance_m, c.grasp_centre_m = 0.004, [0.06, 0.0]
     c.tall_height_m, c.tall_grasp_centre_m = 0.125, [0.05, 0.0]
 
     def landed(height_m):
-        law = actions.make_action_laws(c, box, np.array([0.0, 0.0, 0.1]), 0.06,
-                                       height_m)["approach"]
-        q = np.zeros(24)
-        q[actions.PALM_Z] = 0.4
-        for _ in range(500):
-            q = law(q, np.zeros(48), lambda: at_rest, 0.02)
-        return q
+        return driven(actions.make_action_laws(c, box, np.array([0.0, 0.0, 0.1]), 0.06,
+                                               height_m)["approach"], 500, palm_z=0.4)
 
     tall, short = landed(0.20), landed(0.11)  # q[0], q[1]: the palm's x and y
     assert tall[0] == pytest.approx(-0.05, abs=1e-12)
