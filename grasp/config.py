@@ -458,18 +458,17 @@ def validate(config: GraspConfig) -> GraspConfig:
         if len(xy) != 2 or not all(math.isfinite(v) for v in xy):
             raise ConfigError(f"controller.{name} must be two finite numbers (x, y in the palm "
                               f"frame, m), got {xy}")
-    for name in ("turn_clearance_m", "narrow_reach_m", "low_pinch_depth_m",
-                 "wide_close_width_m", "tall_height_m"):
+    zero_means = {"turn_clearance_m": "never", "narrow_reach_m": "never",
+                  "low_pinch_depth_m": "never", "wide_close_width_m": "never",
+                  "wide_press_m": "landed on as any object", "tall_height_m": "never"}
+    for name, zero in zero_means.items():
         value = getattr(c, name)
         if not (math.isfinite(value) and value >= 0):
-            raise ConfigError(f"controller.{name} must be a number >= 0 (0: never), got {value}")
+            raise ConfigError(f"controller.{name} must be a number >= 0 (0: {zero}), got {value}")
     if c.wide_close_width_m > 0 and WIDE_CLOSE not in c.postures:
         raise ConfigError(f"controller.wide_close_width_m is {c.wide_close_width_m}, but "
                           f"controller.postures has no posture {WIDE_CLOSE!r} to close a wide "
                           f"object with")
-    if not (math.isfinite(c.wide_press_m) and c.wide_press_m >= 0):
-        raise ConfigError(f"controller.wide_press_m must be a number >= 0 (0: landed on as any "
-                          f"object), got {c.wide_press_m}")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):
