@@ -40,6 +40,8 @@ class UnknownActionError(ValueError):
 FINGER_ACTIONS = ("open", "close", "adduct", "abduct", "pinch")
 # The posture `close` drives a wide object toward, over its own (`controller.wide_close_width_m`).
 WIDE_CLOSE = "close_wide"
+# The posture `pinch` drives a thin upright toward, over its own (`controller.firm_pinch_width_m`).
+FIRM_PINCH = "pinch_firm"
 # Palm moves in the palm's heading: forward is toward the fingertips, left toward the thumb
 # (a right hand, palm down), all horizontal.
 PALM_MOVES = {
@@ -252,12 +254,15 @@ def object_grasp_centre_m(controller_config, height_m) -> list:
     return list(c.tall_grasp_centre_m if tall else c.grasp_centre_m)
 
 
-def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0, height_m=0.0):
+def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0, height_m=0.0,
+                     greatest_width_m=math.inf):
     """The control law of each basis action, by name. `least_width_m`: the object's footprint
     at rest across its least width (`state.footprint_least_width`), which decides whether
     `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
     `approach` lands `controller.wide_press_m` lower; `height_m`, its height at rest, where
-    along the palm `approach` brings it (`object_grasp_centre_m`)."""
+    along the palm `approach` brings it (`object_grasp_centre_m`); `greatest_width_m`, its
+    footprint's greatest width (`state.footprint_greatest_width`), whether `pinch` drives the
+    firm pinch's joints (`controller.firm_pinch_width_m`)."""
     c = controller_config
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
@@ -273,6 +278,9 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     wide = 0 < c.wide_close_width_m <= least_width_m
     if wide:  # the wide posture's joints over close's
         laws["close"] = drive_to({**c.postures["close"], **c.postures[WIDE_CLOSE]})
+    if 0 < c.firm_pinch_width_m and greatest_width_m <= c.firm_pinch_width_m:
+        # A thin upright (a pen): the firm pinch's joints over pinch's.
+        laws["pinch"] = drive_to({**c.postures["pinch"], **c.postures[FIRM_PINCH]})
     # A wide object's top is landed on lower, pressed (`controller.wide_press_m`).
     clearance_m = c.approach_clearance_m - (c.wide_press_m if wide else 0.0)
     centre = hand.grasp_centre(object_grasp_centre_m(c, height_m))

@@ -17,7 +17,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from grasp import hand
-from grasp.actions import FINGER_ACTIONS, WIDE_CLOSE
+from grasp.actions import FINGER_ACTIONS, FIRM_PINCH, WIDE_CLOSE
 from grasp.qfunction import KERNEL_READS
 from grasp.strategy import StrategyError, parse_rule
 from grasp.workers import BACKENDS, split_address
@@ -128,6 +128,12 @@ class ControllerConfig:
     # (0: never; README, "The test set").
     tall_height_m: float = 0.0  # default.yaml: 0.125
     tall_grasp_centre_m: list[float] = field(default_factory=lambda: [0.05, 0.0])
+    # An object whose footprint at rest is no wider than this in any direction (a pen, a thin
+    # cylinder standing) is pinched with the `pinch_firm` posture's joints over the pinch
+    # posture's: their targets lie past each other, so the tips squeeze what lies between;
+    # the pinch's own meet 2.5 cm apart and pressed a 2.6 cm cylinder with 2 N, too little to
+    # lift 0.35 kg, and closed on nothing around a pen (0: never; README, "The test set").
+    firm_pinch_width_m: float = 0.0  # default.yaml: 0.045, with its posture
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -460,15 +466,17 @@ def validate(config: GraspConfig) -> GraspConfig:
                               f"frame, m), got {xy}")
     zero_means = {"turn_clearance_m": "never", "narrow_reach_m": "never",
                   "low_pinch_depth_m": "never", "wide_close_width_m": "never",
-                  "wide_press_m": "landed on as any object", "tall_height_m": "never"}
+                  "wide_press_m": "landed on as any object", "tall_height_m": "never",
+                  "firm_pinch_width_m": "never"}
     for name, zero in zero_means.items():
         value = getattr(c, name)
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"controller.{name} must be a number >= 0 (0: {zero}), got {value}")
-    if c.wide_close_width_m > 0 and WIDE_CLOSE not in c.postures:
-        raise ConfigError(f"controller.wide_close_width_m is {c.wide_close_width_m}, but "
-                          f"controller.postures has no posture {WIDE_CLOSE!r} to close a wide "
-                          f"object with")
+    for name, posture, what in (("wide_close_width_m", WIDE_CLOSE, "close a wide object"),
+                                ("firm_pinch_width_m", FIRM_PINCH, "pinch a thin object")):
+        if getattr(c, name) > 0 and posture not in c.postures:
+            raise ConfigError(f"controller.{name} is {getattr(c, name)}, but controller.postures "
+                              f"has no posture {posture!r} to {what} with")
     _check_positive("decision_period_s", config.decision_period_s)
     speed = config.demo.alone_approach_speed_m_per_s
     if not (math.isfinite(speed) and speed >= 0):

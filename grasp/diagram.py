@@ -33,8 +33,8 @@ from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
                            the_free_body, top_centre_W)
 from grasp.quality_system import GraspQualitySystem
 from grasp.reward import RewardSystem, make_effort_integrator
-from grasp.state import (GraspStateObserver, footprint_least_width, reading_frame,
-                         reads_modulo_half_turn, reads_modulo_quarter_turn)
+from grasp.state import (GraspStateObserver, footprint_greatest_width, footprint_least_width,
+                         reading_frame, reads_modulo_half_turn, reads_modulo_quarter_turn)
 
 
 @dataclass
@@ -144,6 +144,7 @@ class Scene:
     object_half_turn: bool  # its turn read modulo a half turn (state.reads_modulo_half_turn)
     object_quarter_turn: bool  # ... or a quarter turn (state.reads_modulo_quarter_turn)
     object_least_width_m: float  # its footprint's least width (state.footprint_least_width)
+    object_greatest_width_m: float  # ... and its greatest (state.footprint_greatest_width)
     object_height_m: float  # its height at rest, from its collision geometry's box corners
     joints: list
     actuators: list
@@ -200,6 +201,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     quarter_turn = half_turn and config.scene.symmetric_quarter_turn and \
         reads_modulo_quarter_turn(X_MB.rotation(), obb_corners_B, object_body.default_com())
     least_width = footprint_least_width(X_MB.rotation(), corners_B)  # placing only yaws it
+    greatest_width = footprint_greatest_width(X_MB.rotation(), corners_B)
     height = float(np.ptp(X_MB.rotation().multiply(corners_B.T)[2]))
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
@@ -217,7 +219,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
                  object_body=object_body, object_source=object_source,
                  object_corners_B=corners_B, object_R_BS=R_BS,
                  object_half_turn=half_turn, object_quarter_turn=quarter_turn,
-                 object_least_width_m=least_width, object_height_m=height, joints=joints,
+                 object_least_width_m=least_width, object_greatest_width_m=greatest_width,
+                 object_height_m=height, joints=joints,
                  actuators=actuators, q_start=q_start)
 
 
@@ -261,7 +264,8 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
     q_lower = np.array([j.position_lower_limits()[0] for j in scene.joints])
     q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
     laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com(),
-                                    scene.object_least_width_m, scene.object_height_m)
+                                    scene.object_least_width_m, scene.object_height_m,
+                                    scene.object_greatest_width_m)
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).

@@ -335,6 +335,8 @@ POLICY_SETTINGS = (
                   "brings a tall object nearer the thumb with controller.tall_height_m =", "m"),
     PolicySetting("controller.tall_grasp_centre_m",
                   "brings a tall object under controller.tall_grasp_centre_m =", "m"),
+    PolicySetting("controller.firm_pinch_width_m",
+                  "pinches a thin upright firmly with controller.firm_pinch_width_m =", "m"),
 )
 
 
@@ -927,5 +929,6 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             # ... and, for an object this tall at rest or taller, this one instead
             "tall_height_m": acting.controller.tall_height_m,
             "tall_grasp_centre_m": list(acting.controller.tall_grasp_centre_m),
+            "firm_pinch_width_m": acting.controller.firm_pinch_width_m,
             "ranges": ranges_out, "replayed_from": dict(replayed_from or {}),
             "per_trial": records}

@@ -38,6 +38,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.framework import LeafSystem
 from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial.distance import pdist
 
 from grasp import hand
 
@@ -107,6 +108,12 @@ def footprint_least_width(R_WB, corners_B) -> float:
     corners `corners_B` of a body turned by R_WB; 0 for a line or a point."""
     found = least_width_axes((np.asarray(corners_B) @ R_WB.matrix().T)[:, :2])
     return 0.0 if found is None else float(found[2])
+
+
+def footprint_greatest_width(R_WB, corners_B) -> float:
+    """The greatest width of that footprint: the farthest two of its corners lie apart."""
+    xy = (np.asarray(corners_B) @ R_WB.matrix().T)[:, :2]
+    return float(pdist(xy).max()) if len(xy) > 1 else 0.0
 
 
 def long_axis_angle(points, elongated_ratio):

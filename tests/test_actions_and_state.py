@@ -8,7 +8,8 @@ from pydrake.systems.analysis import Simulator
 
 from grasp import actions, hand
 from grasp.diagram import make_grasp_diagram
-from grasp.state import STATE_NAMES, footprint_least_width, least_width_axes, shape_turn
+from grasp.state import (STATE_NAMES, footprint_greatest_width, footprint_least_width,
+                         least_width_axes, shape_turn)
 
 J = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 FLEX = [J[f"{d}_flex{k}"] for d in hand.DIGITS for k in (1, 2, 3)]
@@ -326,6 +327,45 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
     np.testing.assert_allclose(closed(0.07)[thumb], goals_close, atol=1e-12)
     c.wide_close_width_m = 0.0
     np.testing.assert_allclose(closed(0.08)[thumb], goals_close, atol=1e-12)
+
+
+def test_pinch_drives_a_thin_uprights_digits_to_the_firm_pinch(config):
+    """With `firm_pinch_width_m` 4.5 cm, `pinch` moves the thumb's and the index's first joints
+    and the index's second toward `pinch_firm`'s angles on an object whose footprint is no
+    wider than that in any direction, the other joints toward `pinch`'s; on a wider one, and
+    with the option off, toward `pinch`'s. The footprint's greatest width, worked by hand: a
+    pen's box 1.2 × 1.2 cm, 14 cm tall, standing, its diagonal 1.2√2 = 1.70 cm whatever its
+    turn about the vertical; laid on its side (a quarter turn about x), 14.05 cm, the diagonal
+    of 1.2 × 14; the box above, √(10² + 6²) = 11.66 cm."""
+    pen = np.array([(x, y, z) for x in (-0.006, 0.006) for y in (-0.006, 0.006)
+                    for z in (0.0, 0.14)])
+    assert footprint_greatest_width(RotationMatrix(), pen) == pytest.approx(0.012 * np.sqrt(2))
+    assert footprint_greatest_width(RotationMatrix.MakeZRotation(0.7), pen) == \
+        pytest.approx(0.012 * np.sqrt(2))
+    assert footprint_greatest_width(RotationMatrix.MakeXRotation(np.pi / 2), pen) == \
+        pytest.approx(np.hypot(0.012, 0.14))
+    assert footprint_greatest_width(RotationMatrix(), WIDE_TEST_BOX) == \
+        pytest.approx(np.hypot(0.10, 0.06))
+    c = config.controller
+    c.firm_pinch_width_m = 0.045
+    joints = [f"thumb_{j}" for j in ("abd", "flex1", "flex2", "flex3")] + \
+        [f"index_flex{k}" for k in (1, 2, 3)] + ["middle_flex1"]
+
+    def pinched(greatest_width_m):  # 2 s: every joint reaches its goal
+        law = actions.make_action_laws(c, pen, np.zeros(3), 0.012, 0.14, greatest_width_m)
+        return driven(law["pinch"], 100)[[J[j] for j in joints]]
+
+    firm = {**c.postures["pinch"], **c.postures["pinch_firm"]}
+    goals_firm = [firm[j] for j in joints]
+    goals_pinch = [c.postures["pinch"][j] for j in joints]
+    # Only the thumb's flex1 and the index's flex1, flex2 differ (0.5 → 0.7, 0.9 → 1.1, 1.0).
+    assert [j for j, a, b in zip(joints, goals_firm, goals_pinch) if a != b] == \
+        ["thumb_flex1", "index_flex1", "index_flex2"]
+    np.testing.assert_allclose(pinched(0.017), goals_firm, atol=1e-12)
+    np.testing.assert_allclose(pinched(0.045), goals_firm, atol=1e-12)  # the threshold counts
+    np.testing.assert_allclose(pinched(0.046), goals_pinch, atol=1e-12)
+    c.firm_pinch_width_m = 0.0
+    np.testing.assert_allclose(pinched(0.017), goals_pinch, atol=1e-12)
 
 
 def test_the_approach_lands_on_a_wide_objects_top_pressed(config):

@@ -186,6 +186,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
      "controller.wide_close_width_m must be a number >= 0"),
     ("controller: {wide_press_m: -0.01}\n", "controller.wide_press_m must be a number >= 0"),
     ("controller: {tall_height_m: -0.12}\n", "controller.tall_height_m must be a number >= 0"),
+    ("controller: {firm_pinch_width_m: -0.045}\n",
+     "controller.firm_pinch_width_m must be a number >= 0"),
     ("controller: {tall_grasp_centre_m: [0.05]}\n",
      "controller.tall_grasp_centre_m must be two finite numbers"),
     ("controller: {grasp_centre_m: [0.06, 0.0, 0.03]}\n",
@@ -239,6 +241,13 @@ def test_a_finger_action_without_its_posture_is_named():
     with pytest.raises(ConfigError, match="controller.wide_close_width_m is 0.075, but "
                                           "controller.postures has no posture 'close_wide'"):
         validate(config)
+    config = load_config()
+    del config.controller.postures["pinch_firm"]
+    with pytest.raises(ConfigError, match="controller.firm_pinch_width_m is 0.045, but "
+                                          "controller.postures has no posture 'pinch_firm'"):
+        validate(config)
+    config.controller.firm_pinch_width_m = 0.0  # never pinched firmly: none needed
+    validate(config)
 
 
 @pytest.mark.parametrize("seconds", [-1.0, float("inf")])

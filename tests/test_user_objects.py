@@ -323,17 +323,38 @@ def test_the_rules_pinch_a_rod_lying_across_the_fingers_and_it_is_lifted():
 MARKER_SDF = user_sdf(cylinder(0.008, 0.13), mass=0.02, inertia=(2.85e-5, 2.85e-5, 6.4e-7))
 
 
-@pytest.mark.parametrize("config_name, lifted", [(None, False), ("tip_pinch.yaml", True)])
-def test_the_fingertip_pinch_lifts_a_marker_the_shipped_pinch_leaves_untouched(
-        write, config_name, lifted):
-    # A marker 1.6 cm across, 13 cm tall, as a user writes it (no drake: tags): the shipped
-    # pinch stops the thumb's tip 9 mm from the pinch point and never touches it; the fingertip
-    # pinch meets it (development draw 0).
+@pytest.mark.parametrize("config_name, firm, lifted", [(None, True, True), (None, False, False),
+                                                      ("tip_pinch.yaml", False, True)])
+def test_a_firm_or_fingertip_pinch_lifts_a_marker_the_plain_pinch_leaves_untouched(
+        write, config_name, firm, lifted):
+    # A marker 1.6 cm across, 13 cm tall, as a user writes it (no drake: tags), development
+    # draw 0: the pinch posture stops the thumb's tip 9 mm from the pinch point and never
+    # touches it; the firm pinch (shipped, `controller.firm_pinch_width_m`) and the fingertip
+    # pinch (tip_pinch.yaml) meet it, and it is lifted.
     config = shipped_config(config_name)
+    if not firm:
+        config.controller.firm_pinch_width_m = 0.0
     grasp = make_grasp_diagram(config, resolve_object(write("marker", MARKER_SDF)))
     record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
     assert (record["segments_in_contact"] > 0) is lifted
+
+
+# A bottle's neck standing alone: 2.6 cm across, 15 cm tall, 350 g, no drake: tags.
+NECK_SDF = user_sdf(cylinder(0.013, 0.15), mass=0.35, inertia=(6.71e-4, 6.71e-4, 2.96e-5))
+
+
+@pytest.mark.parametrize("firm_pinch_width_m, held", [(0.045, True), (0.0, False)])
+def test_a_heavy_thin_upright_is_held_in_the_firm_pinch(write, firm_pinch_width_m, held):
+    # Development draw 0: in the pinch posture the thumb's tip and the index press a 2.6 cm
+    # cylinder with a few newtons, and 350 g slips out in the lift; the firm pinch's targets
+    # lie past each other, and it is lifted and held through the pushes.
+    config = load_config()
+    config.controller.firm_pinch_width_m = firm_pinch_width_m
+    grasp = make_grasp_diagram(config, resolve_object(write("neck", NECK_SDF)))
+    record = rules_trial(config, grasp)
+    assert record["error"] is None
+    assert record["lift_success"] is held and record["shake_success"] is held, record
 
 
 # A soda can as a user writes it: 6.2 cm across, 12 cm tall, 350 g, no drake: tags.

@@ -25,6 +25,7 @@ controller:
   wide_press_m: 0.011  # ... and landed on 1.1 cm lower, the palm pressed on its top (README)
   tall_height_m: 0.125  # this tall at rest: brought under tall_grasp_centre_m (README)
   tall_grasp_centre_m: [0.05, 0.0]  # 1 cm nearer the thumb than grasp_centre_m
+  firm_pinch_width_m: 0.045  # no wider than this at rest (a pen standing): pinched with pinch_firm
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
@@ -73,6 +74,10 @@ controller:
       thumb_flex1: 0.80
       thumb_flex2: 0.30
       thumb_flex3: 0.20
+    pinch_firm:  # the joints of `pinch` on a thin upright (controller.firm_pinch_width_m)
+      thumb_flex1: 0.70
+      index_flex1: 1.10
+      index_flex2: 1.00
     adduct:
       thumb_abd: 0.0
       index_abd: 0.0

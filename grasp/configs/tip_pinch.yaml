@@ -9,6 +9,7 @@ controller:
   # marker out of the pinch (README, "The test set"), so here it keeps the fingers' gains.
   thumb: {kp: 3.0, damping_ratio: 1.0, ki_per_s: 0.0}
   pinch_point_m: [0.019, -0.0366]
+  firm_pinch_width_m: 0.0  # its own pinch on every object, as measured (no pinch_firm)
   postures:
     pinch:
       thumb_abd: 0.35
