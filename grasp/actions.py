@@ -201,20 +201,23 @@ def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> boo
 
 
 def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
-                 speed_m_per_s, narrow_reach_m=0.0, p_PN=None, low_pinch_depth_m=0.0):
+                 speed_m_per_s, narrow_reach_m=0.0, p_PN=None, low_pinch_depth_m=0.0,
+                 reach_corners_B=None):
     """Brings the grasp centre over the object's centre of mass and the palm face onto its top
     (`clearance_m` above it; where negative, below it: pressed on it); for a narrow object
     (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the grasp centre. With a
     `low_pinch_depth_m`, a thin object lying across the fingers goes under the pinch point too,
     and the palm stops no lower than that above its centre of mass, so that a low one (a rod
     lying) is pinched across its middle rather than the fingertips meeting the table (0:
-    neither).
+    neither). Narrow is read from `reach_corners_B` (by default `corners_B`): the part of the
+    object the state's e_PO_x, e_PO_y read (a bottle's neck).
 
     While the grasp centre is more than `align_tolerance_m` away horizontally, the palm does not
     descend (and climbs to `safe_height_m` above the landing height), so an approach from beside
     the object goes over it rather than through it.
     """
     corners_B = np.asarray(corners_B)
+    reach_corners_B = corners_B if reach_corners_B is None else np.asarray(reach_corners_B)
     p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
     p_PN = p_PG if p_PN is None else np.asarray(p_PN, dtype=float)
 
@@ -224,7 +227,9 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
         top_z = corners_W[:, 2].max()
         X_WP = hand.palm_pose(q_d[:4])
         landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
-        narrow = under_the_pinch(X_WP.rotation(), corners_W, p_WOcm, narrow_reach_m,
+        reach_W = corners_W if reach_corners_B is corners_B else \
+            _object_in_world(object_state, reach_corners_B, p_BoBcm_B)[0]
+        narrow = under_the_pinch(X_WP.rotation(), reach_W, p_WOcm, narrow_reach_m,
                                  across=low_pinch_depth_m > 0)
         if narrow:
             landing_z = max(landing_z, p_WOcm[2] + low_pinch_depth_m)
@@ -255,14 +260,15 @@ def object_grasp_centre_m(controller_config, height_m) -> list:
 
 
 def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0, height_m=0.0,
-                     greatest_width_m=math.inf):
+                     greatest_width_m=math.inf, reach_corners_B=None):
     """The control law of each basis action, by name. `least_width_m`: the object's footprint
     at rest across its least width (`state.footprint_least_width`), which decides whether
     `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
     `approach` lands `controller.wide_press_m` lower; `height_m`, its height at rest, where
     along the palm `approach` brings it (`object_grasp_centre_m`); `greatest_width_m`, its
     footprint's greatest width (`state.footprint_greatest_width`), whether `pinch` drives the
-    firm pinch's joints (`controller.firm_pinch_width_m`)."""
+    firm pinch's joints (`controller.firm_pinch_width_m`); `reach_corners_B`, the part of the
+    object whose reach tells `approach` a narrow one (by default `corners_B`)."""
     c = controller_config
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
@@ -289,7 +295,7 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
                                     c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,
                                     np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]),
-                                    c.low_pinch_depth_m)
+                                    c.low_pinch_depth_m, reach_corners_B)
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():

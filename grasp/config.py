@@ -180,6 +180,13 @@ class SceneConfig:
     # eighth of a turn to it. Off: the rules grasp sooner, but the demo trained with it
     # gained the box and lost the tall can (README, "The state").
     symmetric_quarter_turn: bool = False
+    # The object's reach across the palm (e_PO_x, e_PO_y), by which the rules and the approach
+    # tell a narrow object to pinch, and the footprint the firm pinch reads
+    # (controller.firm_pinch_width_m), are those of the collision geometries that reach
+    # within this depth of the object's top at rest: the pinch's tips meet 5.3 cm under the
+    # palm's face, so a bottle's neck is what it pinches, not its body (0: the whole object;
+    # README, "The test set").
+    reach_depth_m: float = 0.0  # default.yaml: 0.053
 
 
 @dataclass
@@ -539,6 +546,9 @@ def validate(config: GraspConfig) -> GraspConfig:
                                                   or s.elongated_ratio >= 1)):
         raise ConfigError(f"scene.elongated_ratio must be 0 (never) or a number >= 1, got "
                           f"{s.elongated_ratio!r}")
+    if not (math.isfinite(s.reach_depth_m) and s.reach_depth_m >= 0):
+        raise ConfigError(f"scene.reach_depth_m must be a number >= 0 (0: the whole object), "
+                          f"got {s.reach_depth_m!r}")
     return config
 
 

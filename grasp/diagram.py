@@ -27,7 +27,7 @@ from grasp import actions, hand
 from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
 from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
-                           collision_obb_corners,
+                           collision_obb_corners, top_part_corners,
                            max_surface_distance, package_url, place_object,
                            make_rigid_hydroelastic, prepare_user_object, resolve_object,
                            the_free_body, top_centre_W)
@@ -143,8 +143,10 @@ class Scene:
     object_R_BS: object  # the frame the state reads the object's turn in (state.py), or None
     object_half_turn: bool  # its turn read modulo a half turn (state.reads_modulo_half_turn)
     object_quarter_turn: bool  # ... or a quarter turn (state.reads_modulo_quarter_turn)
+    # The corners its reach is read from (e_PO_x, e_PO_y; objects.top_part_corners).
+    object_reach_corners_B: np.ndarray
     object_least_width_m: float  # its footprint's least width (state.footprint_least_width)
-    object_greatest_width_m: float  # ... and its greatest (state.footprint_greatest_width)
+    object_greatest_width_m: float  # ... and its top part's greatest (footprint_greatest_width)
     object_height_m: float  # its height at rest, from its collision geometry's box corners
     joints: list
     actuators: list
@@ -193,6 +195,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     # reads an elongated object's turn from.
     obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
     corners_B = bounding_box_corners(obb_corners_B)
+    reach_corners_B = top_part_corners(obb_corners_B, X_MB.rotation(), config.scene.reach_depth_m)
     R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
     half_turn = (config.scene.elongated_half_turn or config.scene.symmetric_half_turn) \
         and reads_modulo_half_turn(X_MB.rotation(), obb_corners_B, object_body.default_com(),
@@ -201,7 +204,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     quarter_turn = half_turn and config.scene.symmetric_quarter_turn and \
         reads_modulo_quarter_turn(X_MB.rotation(), obb_corners_B, object_body.default_com())
     least_width = footprint_least_width(X_MB.rotation(), corners_B)  # placing only yaws it
-    greatest_width = footprint_greatest_width(X_MB.rotation(), corners_B)
+    greatest_width = footprint_greatest_width(X_MB.rotation(), reach_corners_B)
     height = float(np.ptp(X_MB.rotation().multiply(corners_B.T)[2]))
     # A user's model frame may sit anywhere: its lowest collision point goes on the table.
     lift = -float(X_MB.multiply(corners_B.T)[2].min()) if object_source.path else 0.0
@@ -217,7 +220,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     _set_gains(plant, config, joints, actuators)
     return Scene(plant=plant, scene_graph=scene_graph, hand_instance=hand_instance,
                  object_body=object_body, object_source=object_source,
-                 object_corners_B=corners_B, object_R_BS=R_BS,
+                 object_corners_B=corners_B, object_reach_corners_B=reach_corners_B,
+                 object_R_BS=R_BS,
                  object_half_turn=half_turn, object_quarter_turn=quarter_turn,
                  object_least_width_m=least_width, object_greatest_width_m=greatest_width,
                  object_height_m=height, joints=joints,
@@ -265,7 +269,7 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
     q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
     laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com(),
                                     scene.object_least_width_m, scene.object_height_m,
-                                    scene.object_greatest_width_m)
+                                    scene.object_greatest_width_m, scene.object_reach_corners_B)
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).
@@ -307,7 +311,8 @@ def _add_grasp_signals(builder, config: GraspConfig, scene: Scene) -> _Signals:
                                                     scene.object_corners_B,
                                                     scene.object_R_BS,
                                                     scene.object_half_turn,
-                                                    scene.object_quarter_turn))
+                                                    scene.object_quarter_turn,
+                                                    scene.object_reach_corners_B))
     builder.Connect(hand_state, observer.GetInputPort("hand_state"))
     builder.Connect(object_state, observer.GetInputPort("object_state"))
 

@@ -335,6 +335,8 @@ POLICY_SETTINGS = (
                   "brings a tall object nearer the thumb with controller.tall_height_m =", "m"),
     PolicySetting("controller.tall_grasp_centre_m",
                   "brings a tall object under controller.tall_grasp_centre_m =", "m"),
+    PolicySetting("scene.reach_depth_m",
+                  "reads an object's reach from its top part with scene.reach_depth_m =", "m"),
     PolicySetting("controller.firm_pinch_width_m",
                   "pinches a thin upright firmly with controller.firm_pinch_width_m =", "m"),
 )
@@ -930,5 +932,6 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "tall_height_m": acting.controller.tall_height_m,
             "tall_grasp_centre_m": list(acting.controller.tall_grasp_centre_m),
             "firm_pinch_width_m": acting.controller.firm_pinch_width_m,
+            "reach_depth_m": acting.scene.reach_depth_m,
             "ranges": ranges_out, "replayed_from": dict(replayed_from or {}),
             "per_trial": records}

@@ -443,6 +443,18 @@ def bounding_box_corners(points):
     return np.where(_SIGNS > 0, hi, lo)
 
 
+def top_part_corners(obb_corners_B, R_WB, depth_m):
+    """Corners (8 x 3, body frame) of the box along the body's axes that bounds the collision
+    geometries (`collision_obb_corners`, 8 corners each) whose highest corner lies within
+    `depth_m` of the highest of all, the body turned by R_WB: a bottle's neck without its body
+    where the depth is less than the neck's height. 0: every geometry."""
+    groups = np.asarray(obb_corners_B).reshape(-1, 8, 3)
+    if depth_m > 0:
+        tops = (groups @ R_WB.matrix()[2]).max(axis=1)
+        groups = groups[tops >= tops.max() - depth_m]
+    return bounding_box_corners(groups.reshape(-1, 3))
+
+
 def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     """Corners (8 x 3, body frame) of a box, along the body's axes, that bounds the body's
     collision geometry.

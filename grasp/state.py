@@ -231,10 +231,11 @@ QUARTER_TURNS = (RotationMatrix.MakeZRotation(-math.pi / 2),
 
 
 def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
-                half_turn=False, quarter_turn=False) -> np.ndarray:
+                half_turn=False, quarter_turn=False, reach_corners_B=None) -> np.ndarray:
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
-    body frame, and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
+    body frame (`reach_corners_B`, those its reach e_PO_x, e_PO_y is read from: by default
+    the same; `objects.top_part_corners`), and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
     body frame). With `half_turn` (`reads_modulo_half_turn`), the orientation is read in S or
     in S turned a half turn about its z, whichever puts yaw_HO within ±π/2: lying across the
     fingers either way round is the same grasp, and the hand turns at most a quarter turn to
@@ -253,7 +254,8 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     v_rel_W = v_WO - (v_WP + np.cross(w_WP, p_WO - p_WP))
     corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
-    extent = object_reach(R_PW, corners_W, p_WO)
+    extent = object_reach(R_PW, corners_W if reach_corners_B is None else
+                          np.asarray(reach_corners_B) @ R_WO.matrix().T + object_state[4:7], p_WO)
     R_WS = R_WO if R_BS is None else R_WO @ R_BS
     R_HS = RotationMatrix.MakeZRotation(-q[3]) @ R_WS
     angles = RollPitchYaw(R_HS).vector()
@@ -281,12 +283,15 @@ class GraspStateObserver(LeafSystem):
     never at every plant step.
     """
 
-    def __init__(self, p_BoBcm_B, corners_B, R_BS=None, half_turn=False, quarter_turn=False):
+    def __init__(self, p_BoBcm_B, corners_B, R_BS=None, half_turn=False, quarter_turn=False,
+                 reach_corners_B=None):
         super().__init__()
         self._half_turn, self._quarter_turn = half_turn, quarter_turn
         self.set_name("grasp_state")
         self._p_BoBcm_B = np.asarray(p_BoBcm_B, dtype=float)
         self._corners_B = np.asarray(corners_B, dtype=float)
+        self._reach_corners_B = None if reach_corners_B is None else \
+            np.asarray(reach_corners_B, dtype=float)
         self._R_BS = R_BS
         self._hand_port = self.DeclareVectorInputPort(name="hand_state", size=2 * N)
         self._object_port = self.DeclareVectorInputPort(name="object_state",
@@ -297,4 +302,4 @@ class GraspStateObserver(LeafSystem):
         output.SetFromVector(grasp_state(self._hand_port.Eval(context),
                                          self._object_port.Eval(context), self._p_BoBcm_B,
                                          self._corners_B, self._R_BS, self._half_turn,
-                                         self._quarter_turn))
+                                         self._quarter_turn, self._reach_corners_B))

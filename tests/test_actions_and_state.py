@@ -128,10 +128,13 @@ def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch
 
 
 @pytest.mark.parametrize("name, yaw, narrow", [("thin_cylinder", 0.0, True), ("box", 0.0, False),
-                                               ("rod", np.pi / 2, True), ("rod", 0.0, False)])
+                                               ("rod", np.pi / 2, True), ("rod", 0.0, False),
+                                               ("bottle", 0.0, True)])
 def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, yaw, narrow):
     # The 2.4 cm cylinder reaches 1.2-1.7 cm from its axis along the palm's axes, under the
-    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more. The 2 cm rod lying across the
+    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more. The bottle's neck, 2.6 cm
+    # across and 6 cm tall, is all of it within scene.reach_depth_m (5.3 cm) of its top: its
+    # reach is the neck's 1.3 cm, where its body's is 3.5 cm (reach_depth_m 0). The 2 cm rod lying across the
     # fingers (turned a quarter turn: its long axis along the palm's y) reaches 1 cm across
     # them, and the palm is held up controller.low_pinch_depth_m (5 cm) above its centre of
     # mass, where on its top the fingertips met the table; lying along the fingers it is
@@ -164,10 +167,16 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, yaw
         assert state[STATE_NAMES.index("gap_PO_z")] == pytest.approx(on_top, abs=0.003)
     else:
         assert gap == pytest.approx(on_top, abs=0.003)
+    tall = name in ("thin_cylinder", "bottle")  # controller.tall_height_m being 12.5 cm
+    if name == "bottle":
+        assert state[STATE_NAMES.index("e_PO_x")] == pytest.approx(0.013, abs=0.001)
+        config.scene.reach_depth_m = 0.0  # the whole bottle: its body's reach
+        state = landed(config)
+        assert state[STATE_NAMES.index("e_PO_x")] == pytest.approx(0.035, abs=0.001)
+        np.testing.assert_allclose(state[:2], config.controller.tall_grasp_centre_m, atol=0.003)
     config.controller.narrow_reach_m = 0.0  # never: the grasp centre for every object (the
-    # 15 cm cylinder's a tall object's, controller.tall_height_m being 12.5 cm)
-    centre = config.controller.tall_grasp_centre_m if name == "thin_cylinder" else \
-        config.controller.grasp_centre_m
+    # 15 cm cylinder's and the bottle's a tall object's)
+    centre = config.controller.tall_grasp_centre_m if tall else config.controller.grasp_centre_m
     np.testing.assert_allclose(landed(config)[:2], centre, atol=0.003)
 
 
@@ -327,6 +336,35 @@ def test_close_drives_a_wide_objects_thumb_to_the_wide_posture(config):
     np.testing.assert_allclose(closed(0.07)[thumb], goals_close, atol=1e-12)
     c.wide_close_width_m = 0.0
     np.testing.assert_allclose(closed(0.08)[thumb], goals_close, atol=1e-12)
+
+
+def test_the_reach_is_read_from_the_geometries_near_the_top():
+    """`objects.top_part_corners`, worked by hand on a bottle of two boxes: a body 7 × 7 cm,
+    14 cm tall, and on it a neck 2.6 × 2.6 cm, 6 cm tall (tops at 14 and 20 cm). Within 5.3 cm
+    of the top only the neck reaches: its box alone, 1.3 cm from the axis; within 7 cm both,
+    3.5 cm, as with a depth of 0 (every geometry). Laid on its side (a quarter turn about x),
+    the body's top at 3.5 cm and the neck's at 1.3 cm: both within 5.3 cm."""
+    from grasp.objects import bounding_box_corners, top_part_corners
+
+    def box(half_x, half_y, z0, z1):
+        return bounding_box_corners(np.array([(-half_x, -half_y, z0), (half_x, half_y, z1)]))
+
+    obb = np.vstack([box(0.035, 0.035, 0.0, 0.14), box(0.013, 0.013, 0.14, 0.20)])
+    upright = RotationMatrix()
+    np.testing.assert_allclose(top_part_corners(obb, upright, 0.053),
+                               box(0.013, 0.013, 0.14, 0.20))
+    for depth in (0.07, 0.0):
+        np.testing.assert_allclose(top_part_corners(obb, upright, depth),
+                                   box(0.035, 0.035, 0.0, 0.20))
+    np.testing.assert_allclose(top_part_corners(obb, RotationMatrix.MakeXRotation(np.pi / 2),
+                                                0.053), box(0.035, 0.035, 0.0, 0.20))
+    # The state reads the reach from them: the palm 30 cm up, wrist at 0, the bottle upright.
+    from grasp.state import grasp_state
+    x = np.zeros(13)
+    x[0] = 1.0
+    state = grasp_state(np.r_[0.0, 0.0, 0.3, np.zeros(45)], x, np.array([0.0, 0.0, 0.07]), box(
+        0.035, 0.035, 0.0, 0.20), reach_corners_B=top_part_corners(obb, upright, 0.053))
+    np.testing.assert_allclose(state[-2:], [0.013, 0.013], atol=1e-12)
 
 
 def test_pinch_drives_a_thin_uprights_digits_to_the_firm_pinch(config):

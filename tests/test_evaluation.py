@@ -434,6 +434,7 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
     trained.controller.tall_height_m = 0.2  # the box, 10 cm, is brought where it always is
     trained.controller.tall_grasp_centre_m = [0.045, 0.0]
     trained.controller.firm_pinch_width_m = 0.03  # nor is it pinched
+    trained.scene.reach_depth_m = 0.02  # nor read by its top part
     q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1e6)
     q.add(np.zeros(STATE_SIZE))
     q.values[0, ACTION_NAMES.index("approach")] = 1.0
@@ -457,6 +458,7 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
         assert (result["tall_height_m"], result["tall_grasp_centre_m"]) == (
             (0.2, [0.045, 0.0]) if name == "slow" else (0.125, [0.05, 0.0]))
         assert result["firm_pinch_width_m"] == (0.03 if name == "slow" else 0.045)
+        assert result["reach_depth_m"] == (0.02 if name == "slow" else 0.053)
         assert _TimedPolicy.asked == times
     # The caller's config is left as it was.
     assert (config.decision_period_s, config.controller.approach_speed_m_per_s) == (0.1, 0.12)
@@ -494,8 +496,9 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     config.controller.wide_press_m = 0.0  # ... and lands on it as on any
     config.controller.tall_height_m = 0.0  # ... and brings a tall one where it brings any
     config.controller.firm_pinch_width_m = 0.0  # ... and pinches a pen as anything
-    readings, halves, centres, climbs, pinches, wides, presses, talls, firms = \
-        [], [], [], [], [], [], [], [], []
+    config.scene.reach_depth_m = 0.0  # ... and reads the reach of the whole object
+    readings, halves, centres, climbs, pinches, wides, presses, talls, firms, depths = \
+        [], [], [], [], [], [], [], [], [], []
     for text in (None, "framed", "before"):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
         trained = load_config()
@@ -508,6 +511,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         trained.controller.tall_height_m = 0.12
         trained.controller.tall_grasp_centre_m = [0.045, 0.0]
         trained.controller.firm_pinch_width_m = 0.04
+        trained.scene.reach_depth_m = 0.05
         if text is not None:
             q.metadata["config_yaml"] = config_to_yaml(trained)
         if text == "before":
@@ -517,7 +521,8 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
                 and "half_turn" not in line and "grasp_centre_m" not in line
                 and "turn_clearance_m" not in line and "low_pinch_depth_m" not in line
                 and "wide_close_width_m" not in line and "wide_press_m" not in line
-                and "tall_" not in line and "firm_pinch_width_m" not in line)
+                and "tall_" not in line and "firm_pinch_width_m" not in line
+                and "reach_depth_m" not in line)
         acting = config_for_policy(config, GreedyPolicy(q))
         readings.append(acting.scene.elongated_ratio)
         halves.append((acting.scene.elongated_half_turn, acting.scene.symmetric_half_turn))
@@ -528,6 +533,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         presses.append(acting.controller.wide_press_m)
         talls.append((acting.controller.tall_height_m, acting.controller.tall_grasp_centre_m))
         firms.append(acting.controller.firm_pinch_width_m)
+        depths.append(acting.scene.reach_depth_m)
     assert readings == [2.0, 0.0, 0.0]
     # Its turns climb, and it pinches a rod lying, as it was trained to, whatever the
     # evaluation's config says; a file from before the options did neither.
@@ -539,6 +545,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     assert [height for height, _ in talls] == [0.0, 0.12, 0.0]
     assert talls[1][1] == [0.045, 0.0]
     assert firms == [0.0, 0.04, 0.0]  # ... and pinches a thin upright firmly so
+    assert depths == [0.0, 0.05, 0.0]  # ... and reads a bottle by its neck so
     # An elongated or symmetric object's turn read modulo a half turn, but by a file from
     # before the options.
     assert halves == [(True, True), (True, True), (False, False)]

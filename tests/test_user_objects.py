@@ -357,6 +357,20 @@ def test_a_heavy_thin_upright_is_held_in_the_firm_pinch(write, firm_pinch_width_
     assert record["lift_success"] is held and record["shake_success"] is held, record
 
 
+@pytest.mark.parametrize("reach_depth_m, lifted", [(0.053, True), (0.0, False)])
+def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
+    # The test set's bottle, development draw 0. Read by its neck (the geometries within 5.3
+    # cm of its top, `scene.reach_depth_m`) it is narrow: brought under the pinch point and
+    # pinched there firmly, and lifted. Read whole (its body 7 cm across) it is wrapped, the
+    # fingertips strike its shoulder, and it is knocked over untouched.
+    config = load_config()
+    config.scene.reach_depth_m = reach_depth_m
+    grasp = make_grasp_diagram(config, resolve_object("bottle"))
+    record = rules_trial(config, grasp)
+    assert record["error"] is None and record["lift_success"] is lifted, record
+    assert (record["segments_in_contact"] > 0) is lifted
+
+
 # A soda can as a user writes it: 6.2 cm across, 12 cm tall, 350 g, no drake: tags.
 SODA_SDF = user_sdf(cylinder(0.031, 0.12), mass=0.35, inertia=(5.04e-4, 5.04e-4, 1.68e-4))
 
