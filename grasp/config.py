@@ -130,9 +130,9 @@ class ControllerConfig:
     tall_grasp_centre_m: list[float] = field(default_factory=lambda: [0.05, 0.0])
     # An object whose footprint at rest is no wider than this in any direction (a pen, a thin
     # cylinder standing) is pinched with the `pinch_firm` posture's joints over the pinch
-    # posture's: their targets lie past each other, so the tips squeeze what lies between;
-    # the pinch's own meet 2.5 cm apart and pressed a 2.6 cm cylinder with 2 N, too little to
-    # lift 0.35 kg, and closed on nothing around a pen (0: never; README, "The test set").
+    # posture's: their targets lie past each other, so the tips squeeze what lies between.
+    # The pinch posture's tips meet about 2.5 cm apart: a 2.6 cm cylinder of 350 g slipped
+    # out in the lift, and a pen was never touched (0: never; README, "The test set").
     firm_pinch_width_m: float = 0.0  # default.yaml: 0.045, with its posture
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)

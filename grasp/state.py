@@ -235,11 +235,11 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     """The state (STATE_NAMES) from the hand's (q, v) and the object's (q, v) as the plant
     orders them; `corners_B` are the corners of the object's collision bounding boxes in its
     body frame (`reach_corners_B`, those its reach e_PO_x, e_PO_y is read from: by default
-    the same; `objects.top_part_corners`), and `R_BS` the frame its orientation is read in (`reading_frame`; None: the
-    body frame). With `half_turn` (`reads_modulo_half_turn`), the orientation is read in S or
-    in S turned a half turn about its z, whichever puts yaw_HO within ±π/2: lying across the
-    fingers either way round is the same grasp, and the hand turns at most a quarter turn to
-    it where it turned up to a half. With `quarter_turn` as well (`reads_modulo_quarter_turn`),
+    the same; `objects.top_part_corners`), and `R_BS` the frame its orientation is read in
+    (`reading_frame`; None: the body frame). With `half_turn` (`reads_modulo_half_turn`), the
+    orientation is read in S or in S turned a half turn about its z, whichever puts yaw_HO
+    within ±π/2: lying across the fingers either way round is the same grasp, and the hand
+    turns at most a quarter turn to it where it turned up to a half. With `quarter_turn` as well (`reads_modulo_quarter_turn`),
     S is also turned a quarter turn where that puts yaw_HO within ±π/4: a square footprint
     turned a quarter turn is the same grasp, and the hand turns at most an eighth."""
     q, v = hand_state[:N], hand_state[N:]

@@ -132,13 +132,14 @@ def test_the_pinch_point_lies_between_the_thumbs_and_the_index_tips_in_the_pinch
                                                ("bottle", 0.0, True)])
 def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, yaw, narrow):
     # The 2.4 cm cylinder reaches 1.2-1.7 cm from its axis along the palm's axes, under the
-    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more. The bottle's neck, 2.6 cm
-    # across and 6 cm tall, is all of it within scene.reach_depth_m (5.3 cm) of its top: its
-    # reach is the neck's 1.3 cm, where its body's is 3.5 cm (reach_depth_m 0). The 2 cm rod lying across the
+    # 1.8 cm of controller.narrow_reach_m; the box 3 cm or more. The 2 cm rod lying across the
     # fingers (turned a quarter turn: its long axis along the palm's y) reaches 1 cm across
     # them, and the palm is held up controller.low_pinch_depth_m (5 cm) above its centre of
     # mass, where on its top the fingertips met the table; lying along the fingers it is
-    # brought under the grasp centre as the box is; without the option (0), as before.
+    # brought under the grasp centre as the box is; without the option (0), as before. The
+    # bottle's neck, 2.6 cm across and 6 cm tall, is the only part of it within
+    # scene.reach_depth_m (5.3 cm) of its top: its reach is the neck's 1.3 cm, where the
+    # whole bottle's (reach_depth_m 0) is its body's 3.5 cm.
     from grasp.objects import resolve_object
 
     def landed(config):
