@@ -239,9 +239,10 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     (`reading_frame`; None: the body frame). With `half_turn` (`reads_modulo_half_turn`), the
     orientation is read in S or in S turned a half turn about its z, whichever puts yaw_HO
     within ±π/2: lying across the fingers either way round is the same grasp, and the hand
-    turns at most a quarter turn to it where it turned up to a half. With `quarter_turn` as well (`reads_modulo_quarter_turn`),
-    S is also turned a quarter turn where that puts yaw_HO within ±π/4: a square footprint
-    turned a quarter turn is the same grasp, and the hand turns at most an eighth."""
+    turns at most a quarter turn to it where it turned up to a half. With `quarter_turn` as
+    well (`reads_modulo_quarter_turn`), S is also turned a quarter turn where that puts yaw_HO
+    within ±π/4: a square footprint turned a quarter turn is the same grasp, and the hand turns
+    at most an eighth."""
     q, v = hand_state[:N], hand_state[N:]
     X_WP = hand.palm_pose(q[:4])
     R_WP = X_WP.rotation()
