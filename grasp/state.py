@@ -38,7 +38,6 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.framework import LeafSystem
 from scipy.spatial import ConvexHull, QhullError
-from scipy.spatial.distance import pdist
 
 from grasp import hand
 
@@ -112,8 +111,7 @@ def footprint_least_width(R_WB, corners_B) -> float:
 
 def footprint_greatest_width(R_WB, corners_B) -> float:
     """The greatest width of that footprint: the farthest two of its corners lie apart."""
-    xy = (np.asarray(corners_B) @ R_WB.matrix().T)[:, :2]
-    return float(pdist(xy).max()) if len(xy) > 1 else 0.0
+    return _widest_span((np.asarray(corners_B) @ R_WB.matrix().T)[:, :2])
 
 
 def long_axis_angle(points, elongated_ratio):
