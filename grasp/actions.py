@@ -125,12 +125,14 @@ def palm_move_law(direction_H, speed_m_per_s):
     return law
 
 
-def _object_in_world(object_state, corners_B, p_BoBcm_B):
-    """(corners_W, p_WOcm): the object's collision corners and centre of mass in the world,
-    from `object_state()` (its q, v as the plant gives them)."""
+def _object_in_world(object_state, corners_B, p_BoBcm_B, *more_corners_B):
+    """(corners_W, p_WOcm, *more_W): the object's collision corners and centre of mass in the
+    world, from one read of `object_state()` (its q, v as the plant gives them), and any other
+    sets of its corners with them."""
     x = object_state()
     R_WO, p_WOcm, _ = object_motion(x, p_BoBcm_B)
-    return corners_B @ R_WO.matrix().T + x[4:7], p_WOcm
+    R = R_WO.matrix().T
+    return (corners_B @ R + x[4:7], p_WOcm, *(c @ R + x[4:7] for c in more_corners_B))
 
 
 def wrist_turn_law(sign, speed_rad_per_s, corners_B=None, p_BoBcm_B=None, clearance_m=0.0,
@@ -222,13 +224,12 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     p_PN = p_PG if p_PN is None else np.asarray(p_PN, dtype=float)
 
     def law(q_d, hand_state, object_state, dt):
-        corners_W, p_WOcm = _object_in_world(object_state, corners_B, p_BoBcm_B)
+        corners_W, p_WOcm, reach_W = _object_in_world(object_state, corners_B, p_BoBcm_B,
+                                                      reach_corners_B)
         centre_xy = p_WOcm[:2]
         top_z = corners_W[:, 2].max()
         X_WP = hand.palm_pose(q_d[:4])
         landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
-        reach_W = corners_W if reach_corners_B is corners_B else \
-            _object_in_world(object_state, reach_corners_B, p_BoBcm_B)[0]
         narrow = under_the_pinch(X_WP.rotation(), reach_W, p_WOcm, narrow_reach_m,
                                  across=low_pinch_depth_m > 0)
         if narrow:

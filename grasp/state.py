@@ -251,10 +251,13 @@ def grasp_state(hand_state, object_state, p_BoBcm_B, corners_B, R_BS=None,
     v_WP = v[:3]
     w_WP = np.array([0.0, 0.0, v[3]])
     v_rel_W = v_WO - (v_WP + np.cross(w_WP, p_WO - p_WP))
-    corners_W = np.asarray(corners_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
+    def in_world(points_B):
+        return np.asarray(points_B) @ R_WO.matrix().T + np.asarray(object_state[4:7])
+
+    corners_W = in_world(corners_B)
     gap = (R_PW.matrix()[2] @ (corners_W - p_WP).T).min()
     extent = object_reach(R_PW, corners_W if reach_corners_B is None else
-                          np.asarray(reach_corners_B) @ R_WO.matrix().T + object_state[4:7], p_WO)
+                          in_world(reach_corners_B), p_WO)
     R_WS = R_WO if R_BS is None else R_WO @ R_BS
     R_HS = RotationMatrix.MakeZRotation(-q[3]) @ R_WS
     angles = RollPitchYaw(R_HS).vector()
