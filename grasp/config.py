@@ -182,11 +182,11 @@ class SceneConfig:
     symmetric_quarter_turn: bool = False
     # The object's reach across the palm (e_PO_x, e_PO_y), by which the rules and the approach
     # tell a narrow object to pinch, and the footprint the firm pinch reads
-    # (controller.firm_pinch_width_m), are those of the collision geometries that reach
-    # within this depth of the object's top at rest: the pinch's tips meet 5.3 cm under the
-    # palm's face, so a bottle's neck is what it pinches, not its body (0: the whole object;
-    # README, "The test set").
-    reach_depth_m: float = 0.0  # default.yaml: 0.053
+    # (controller.firm_pinch_width_m), are those of what of its collision geometry lies
+    # within this depth of the object's top at rest, a geometry reaching deeper cut there
+    # where that makes it narrower (objects.top_part_corners): a bottle's neck, not its body,
+    # and a cone's tip, not its base (0: the whole object; README, "The test set").
+    reach_depth_m: float = 0.0  # default.yaml: 0.03
 
 
 @dataclass

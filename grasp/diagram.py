@@ -27,7 +27,7 @@ from grasp import actions, hand
 from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
 from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
-                           collision_obb_corners, top_part_corners,
+                           collision_hull_points, collision_obb_corners, top_part_corners,
                            max_surface_distance, package_url, place_object,
                            make_rigid_hydroelastic, prepare_user_object, resolve_object,
                            the_free_body, top_centre_W)
@@ -195,7 +195,8 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     # reads an elongated object's turn from.
     obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
     corners_B = bounding_box_corners(obb_corners_B)
-    reach_corners_B = top_part_corners(obb_corners_B, X_MB.rotation(), config.scene.reach_depth_m)
+    reach_corners_B = top_part_corners(obb_corners_B, X_MB.rotation(), config.scene.reach_depth_m,
+                                       collision_hull_points(plant, scene_graph, object_body))
     R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
     half_turn = (config.scene.elongated_half_turn or config.scene.symmetric_half_turn) \
         and reads_modulo_half_turn(X_MB.rotation(), obb_corners_B, object_body.default_com(),

@@ -17,13 +17,15 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import (AddRigidHydroelasticProperties, Box, Capsule, Convex, Cylinder,
-                              Mesh, ProximityProperties, RoleAssign, SceneGraph, Sphere)
+                              Ellipsoid, Mesh, ProximityProperties, RoleAssign, SceneGraph,
+                              Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, CoulombFriction,
                                      MultibodyPlant)
 from pydrake.multibody.tree import RotationalInertia
 from pydrake.systems.framework import DiagramBuilder
+from scipy.spatial import ConvexHull, QhullError
 
 from grasp.atomic import atomic_output
 from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
@@ -443,16 +445,102 @@ def bounding_box_corners(points):
     return np.where(_SIGNS > 0, hi, lo)
 
 
-def top_part_corners(obb_corners_B, R_WB, depth_m):
-    """Corners (8 x 3, body frame) of the box along the body's axes that bounds the collision
-    geometries (`collision_obb_corners`, 8 corners each) whose highest corner lies within
-    `depth_m` of the highest of all, the body turned by R_WB: a bottle's neck without its body
-    where the depth is less than the neck's height. 0: every geometry."""
+def _sphere_points(count=24):
+    """Points on the unit sphere every π/count in latitude (the poles and the equator among
+    them) and in longitude."""
+    theta, phi = np.meshgrid(np.linspace(0.0, np.pi, count + 1),
+                             np.linspace(0.0, 2 * np.pi, 2 * count, endpoint=False),
+                             indexing="ij")
+    return np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)],
+                    axis=-1).reshape(-1, 3)
+
+
+def _circle_points(radius, z, count=48):
+    phi = np.linspace(0.0, 2 * np.pi, count, endpoint=False)
+    return np.stack([radius * np.cos(phi), radius * np.sin(phi), np.full(count, z)], axis=1)
+
+
+def _shape_points_G(inspector, geometry_id):
+    """Points (n x 3, geometry frame) whose convex hull is the geometry's, or that of a
+    round shape sampled finely (a mesh: the convex hull Drake uses for it)."""
+    shape = inspector.GetShape(geometry_id)
+    if isinstance(shape, Box):
+        return _SIGNS * np.array([shape.width(), shape.depth(), shape.height()]) / 2
+    if isinstance(shape, Cylinder):
+        half = shape.length() / 2
+        return np.vstack([_circle_points(shape.radius(), z) for z in (-half, half)])
+    if isinstance(shape, Sphere):
+        return shape.radius() * _sphere_points()
+    if isinstance(shape, Ellipsoid):
+        return np.array([shape.a(), shape.b(), shape.c()]) * _sphere_points()
+    if isinstance(shape, Capsule):
+        ball, half = shape.radius() * _sphere_points(), shape.length() / 2
+        return np.vstack([ball + [0, 0, -half], ball + [0, 0, half]])
+    hull = inspector.GetConvexHull(geometry_id)
+    if hull is not None:
+        return np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    return _obb_corners_G(inspector.GetObbInGeometryFrame(geometry_id))
+
+
+def collision_hull_points(plant: MultibodyPlant, scene_graph: SceneGraph, body):
+    """Per collision geometry (in `collision_obb_corners`' order), points in the body frame
+    whose convex hull is the geometry's (round shapes finely sampled)."""
+    inspector = scene_graph.model_inspector()
+    points = []
+    for geometry_id in plant.GetCollisionGeometriesForBody(body):
+        if inspector.GetObbInGeometryFrame(geometry_id) is None:
+            continue
+        X_BG = inspector.GetPoseInFrame(geometry_id)
+        points.append(X_BG.multiply(_shape_points_G(inspector, geometry_id).T).T)
+    return points
+
+
+def _slice_above(points, up, level):
+    """The points of the convex hull of `points` at or above the plane up·p = level: the
+    points there, and where the hull's edges cross the plane (every pair's segment for a
+    flat or tiny set; the hull's edges otherwise)."""
+    height = points @ up
+    above = points[height >= level]
+    try:
+        triangles = ConvexHull(points).simplices
+        pairs = np.unique(np.sort(np.vstack([triangles[:, [0, 1]], triangles[:, [1, 2]],
+                                             triangles[:, [0, 2]]]), axis=1), axis=0)
+    except QhullError:  # flat: every pair
+        pairs = np.array([(i, j) for i in range(len(points)) for j in range(i + 1, len(points))])
+    a, b = height[pairs[:, 0]], height[pairs[:, 1]]
+    crossing = (a - level) * (b - level) < 0
+    a, b, pairs = a[crossing], b[crossing], pairs[crossing]
+    t = ((level - a) / (b - a))[:, None]
+    return np.vstack([above, points[pairs[:, 0]] * (1 - t) + points[pairs[:, 1]] * t])
+
+
+def top_part_corners(obb_corners_B, R_WB, depth_m, hull_points_B=None):
+    """Corners (8 x 3, body frame) of the box along the body's axes that bounds what of the
+    collision geometries (`collision_obb_corners`, 8 corners each) lies within `depth_m` of the
+    highest of their tops, the body turned by R_WB: a bottle's neck without its body where the
+    depth is less than the neck's height. A geometry reaching below counts whole, unless cut
+    there it is narrower across (a cone's tip, a ball's cap; read where its `hull_points_B`,
+    `collision_hull_points`, are given): then its cut counts. 0: every geometry, whole."""
     groups = np.asarray(obb_corners_B).reshape(-1, 8, 3)
-    if depth_m > 0:
-        tops = (groups @ R_WB.matrix()[2]).max(axis=1)
-        groups = groups[tops >= tops.max() - depth_m]
-    return bounding_box_corners(groups.reshape(-1, 3))
+    if depth_m <= 0:
+        return bounding_box_corners(groups.reshape(-1, 3))
+    R = R_WB.matrix()
+    heights = groups @ R[2]
+    level = heights.max() - depth_m
+    parts = []
+    for k in np.flatnonzero(heights.max(axis=1) >= level):
+        part = groups[k]
+        if heights[k].min() < level and hull_points_B is not None:
+            points = np.asarray(hull_points_B[k])
+            cut = _slice_above(points, R[2], level)
+            # Across: along the world's x and y. An upright cylinder cut is as wide as whole.
+            across, whole = cut @ R[:2].T, points @ R[:2].T
+            tol = 1e-9 * max(1.0, float(np.abs(whole).max()))
+            if (across.max(axis=0) < whole.max(axis=0) - tol).any() or \
+                    (across.min(axis=0) > whole.min(axis=0) + tol).any():
+                part = cut
+        parts.append(part)
+    return bounding_box_corners(np.vstack(parts))
 
 
 def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):

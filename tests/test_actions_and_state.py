@@ -138,8 +138,8 @@ def test_approach_brings_a_narrow_object_under_the_pinch_point(config, name, yaw
     # mass, where on its top the fingertips met the table; lying along the fingers it is
     # brought under the grasp centre as the box is; without the option (0), as before. The
     # bottle's neck, 2.6 cm across and 6 cm tall, is the only part of it within
-    # scene.reach_depth_m (5.3 cm) of its top: its reach is the neck's 1.3 cm, where the
-    # whole bottle's (reach_depth_m 0) is its body's 3.5 cm.
+    # scene.reach_depth_m (3 cm) of its top: its reach is the neck's 1.3 cm, where the whole
+    # bottle's (reach_depth_m 0) is its body's 3.5 cm.
     from grasp.objects import resolve_object
 
     def landed(config):
@@ -366,6 +366,86 @@ def test_the_reach_is_read_from_the_geometries_near_the_top():
     state = grasp_state(np.r_[0.0, 0.0, 0.3, np.zeros(45)], x, np.array([0.0, 0.0, 0.07]), box(
         0.035, 0.035, 0.0, 0.20), reach_corners_B=top_part_corners(obb, upright, 0.053))
     np.testing.assert_allclose(state[-2:], [0.013, 0.013], atol=1e-12)
+
+
+def test_a_geometry_reaching_below_the_depth_is_cut_where_that_narrows_it():
+    """`objects.top_part_corners` with the geometries' hull points, worked by hand. A cone of
+    24 sides, 8 cm across and 10 cm tall (the test set's mesh): cut 3 cm under its tip, its
+    edges from the tip to the base's vertices on x and y cross the cut 4 × 3/10 = 1.2 cm from
+    the axis. An upright cylinder cut is as wide as whole: its own box, exactly. A ball 9 cm
+    across cut 3 cm under its top: a circle of √(4.5² − 1.5²) = 4.243 cm (its points sampled
+    every 7.5°: within 0.5%). Without hull points each counts whole, as before."""
+    from grasp.objects import (_circle_points, _sphere_points, bounding_box_corners,
+                               top_part_corners)
+
+    def box(half_x, half_y, z0, z1):
+        return bounding_box_corners(np.array([(-half_x, -half_y, z0), (half_x, half_y, z1)]))
+
+    upright = RotationMatrix()
+    cone = np.vstack([_circle_points(0.04, 0.0, count=24), [(0.0, 0.0, 0.10)]])
+    cone_box = box(0.04, 0.04, 0.0, 0.10)
+    np.testing.assert_allclose(top_part_corners(cone_box, upright, 0.03, [cone]),
+                               box(0.012, 0.012, 0.07, 0.10), atol=1e-12)
+    np.testing.assert_array_equal(top_part_corners(cone_box, upright, 0.03), cone_box)
+    cylinder = np.vstack([_circle_points(0.02, z) for z in (0.0, 0.15)])
+    cylinder_box = box(0.02, 0.02, 0.0, 0.15)
+    np.testing.assert_array_equal(top_part_corners(cylinder_box, upright, 0.03, [cylinder]),
+                                  cylinder_box)
+    ball, ball_box = 0.045 * _sphere_points(), box(0.045, 0.045, -0.045, 0.045)
+    cut = top_part_corners(ball_box, upright, 0.03, [ball])
+    np.testing.assert_allclose(cut.max(axis=0)[:2], [0.04243] * 2, rtol=0.005)
+    np.testing.assert_allclose(cut[:, 2].min(), 0.015, atol=1e-12)
+    # Cut 5 cm under its top the ball is cut below its equator: as wide as whole.
+    np.testing.assert_array_equal(top_part_corners(ball_box, upright, 0.05, [ball]), ball_box)
+    # The cone and a cap 1 cm across on it (from 10.5 to 11.5 cm): the cap, wholly within 3 cm
+    # of the top, counts whole; the cone is cut 1.5 cm under its tip, 4 × 1.5/10 = 0.6 cm from
+    # its axis, wider than the cap.
+    cap = box(0.005, 0.005, 0.105, 0.115)
+    both = top_part_corners(np.vstack([cone_box, cap]), upright, 0.03, [cone, cap])
+    np.testing.assert_allclose(both, box(0.006, 0.006, 0.085, 0.115), atol=1e-12)
+
+
+def test_each_shapes_hull_points_span_its_own_box():
+    """`objects.collision_hull_points` for each shape a user's SDF may hold, posed in its link:
+    their bounding box is the geometry's own oriented box in the body frame (round shapes
+    sampled on their extremes), and a mesh's are the vertices of Drake's hull of it."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from grasp import test_set
+    from grasp.objects import (add_package, collision_hull_points, collision_obb_corners,
+                               package_url)
+
+    shapes = ["<box><size>0.02 0.04 0.06</size></box>",
+              "<cylinder><radius>0.02</radius><length>0.1</length></cylinder>",
+              "<sphere><radius>0.03</radius></sphere>",
+              "<capsule><radius>0.01</radius><length>0.05</length></capsule>",
+              "<ellipsoid><radii>0.01 0.02 0.03</radii></ellipsoid>",
+              f"<mesh><uri>{package_url(test_set.FOLDER + '/cone.obj')}</uri></mesh>"]
+    collisions = "".join(f"<collision name='c{k}'><pose>0.1 {k * 0.1} 0 0.3 0.2 0.1</pose>"
+                         f"<geometry>{shape}</geometry></collision>"
+                         for k, shape in enumerate(shapes))
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.001)
+    parser = Parser(plant)
+    add_package(parser)
+    parser.AddModelsFromString(f"<sdf version='1.9'><model name='m'><link name='l'>{collisions}"
+                               "</link></model></sdf>", "sdf")
+    plant.Finalize()
+    body = plant.GetBodyByName("l")
+    points = collision_hull_points(plant, scene_graph, body)
+    boxes = collision_obb_corners(plant, scene_graph, body).reshape(-1, 8, 3)
+    assert len(points) == len(shapes) == len(boxes)
+    for shape, p, b in zip(shapes, points, boxes):
+        # The box's corners in the body frame bound the turned shape's points...
+        lo, hi = b.min(axis=0), b.max(axis=0)
+        assert (p.min(axis=0) >= lo - 1e-9).all() and (p.max(axis=0) <= hi + 1e-9).all(), shape
+    # ... and a box's points are its box's corners, the cone's the 25 vertices of its mesh's
+    # hull (the mesh's 26 less the base's centre, which lies in the base).
+    np.testing.assert_allclose(np.sort(points[0], axis=0), np.sort(boxes[0], axis=0),
+                               atol=1e-12)
+    assert len(points[5]) == 25
 
 
 def test_pinch_drives_a_thin_uprights_digits_to_the_firm_pinch(config):

@@ -458,7 +458,7 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
         assert (result["tall_height_m"], result["tall_grasp_centre_m"]) == (
             (0.2, [0.045, 0.0]) if name == "slow" else (0.125, [0.05, 0.0]))
         assert result["firm_pinch_width_m"] == (0.03 if name == "slow" else 0.045)
-        assert result["reach_depth_m"] == (0.02 if name == "slow" else 0.053)
+        assert result["reach_depth_m"] == (0.02 if name == "slow" else 0.03)
         assert _TimedPolicy.asked == times
     # The caller's config is left as it was.
     assert (config.decision_period_s, config.controller.approach_speed_m_per_s) == (0.1, 0.12)

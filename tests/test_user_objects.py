@@ -357,10 +357,10 @@ def test_a_heavy_thin_upright_is_held_in_the_firm_pinch(write, firm_pinch_width_
     assert record["lift_success"] is held and record["shake_success"] is held, record
 
 
-@pytest.mark.parametrize("reach_depth_m, lifted", [(0.053, True), (0.0, False)])
+@pytest.mark.parametrize("reach_depth_m, lifted", [(0.03, True), (0.0, False)])
 def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
-    # The test set's bottle, development draw 0. Read by its neck (the geometries within 5.3
-    # cm of its top, `scene.reach_depth_m`) it is narrow: brought under the pinch point and
+    # The test set's bottle, development draw 0. Read by its neck (what lies within 3 cm of
+    # its top, `scene.reach_depth_m`: its 6 cm neck alone) it is narrow: brought under the pinch point and
     # pinched there firmly, and lifted. Read whole (its body 7 cm across) it is wrapped, the
     # fingertips strike its shoulder, and it is knocked over untouched.
     config = load_config()
@@ -369,6 +369,29 @@ def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
     record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
     assert (record["segments_in_contact"] > 0) is lifted
+
+
+@pytest.mark.parametrize("reach_depth_m, lifted", [(0.03, True), (0.053, False)])
+def test_a_cone_is_lifted_by_its_tip(tmp_path, reach_depth_m, lifted):
+    # A cone 6 cm across and 8 cm tall, 100 g, an OBJ mesh made as the test set's cone is
+    # (not one of them), development draw 0. Read over its top 3 cm (`scene.reach_depth_m`, its
+    # mesh's hull cut there: 1.8 cm across) it is narrow, brought under the pinch point and
+    # pinched, and lifted; read over 5.3 cm (4 cm across) it is wrapped, the fingers close
+    # in the air over its tip, and it is not.
+    from grasp import test_set
+
+    cone = test_set.TestObject("small_cone", "cone", (0.03, 0.08), 0.10, False, centred=False)
+    (tmp_path / "small_cone.obj").write_text(test_set.obj(cone))
+    (tmp_path / "small_cone.sdf").write_text(test_set.sdf(cone))
+    config = load_config()
+    config.scene.reach_depth_m = reach_depth_m
+    grasp = make_grasp_diagram(config, resolve_object(str(tmp_path / "small_cone.sdf")))
+    # Its reach (e_PO_x, e_PO_y) at the start: where the cut meets the mesh's edges from the
+    # tip to the base's vertices on x and y, 3 cm × depth / 8 cm from its axis.
+    state = grasp.diagram.GetOutputPort("state").Eval(grasp.diagram.CreateDefaultContext())
+    np.testing.assert_allclose(state[-2:], [0.03 * reach_depth_m / 0.08] * 2, atol=1e-9)
+    record = rules_trial(config, grasp)
+    assert record["error"] is None and record["lift_success"] is lifted, record
 
 
 # A soda can as a user writes it: 6.2 cm across, 12 cm tall, 350 g, no drake: tags.

@@ -132,7 +132,7 @@ scene:
   elongated_half_turn: true  # ... modulo a half turn if it has no head or tail (a rod): ±π/2
   symmetric_half_turn: true  # ... and any footprint the same turned a half turn (box, can): ±π/2
   symmetric_quarter_turn: false  # ... and a quarter turn (box, can), ±π/4: off (README)
-  reach_depth_m: 0.053  # e_PO_x, e_PO_y read the parts within this of its top (a bottle's neck)
+  reach_depth_m: 0.03  # e_PO_x, e_PO_y read what lies within this of its top (a neck, a tip)
 learner:
   # Strategies (SPEC 8), judged at the state the policy is in: turn the wrist until the object
   # lies across the fingers (yaw_HO within ±0.2 rad; one decision turns 0.15 rad), approach it,
