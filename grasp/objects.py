@@ -525,13 +525,17 @@ def top_part_corners(obb_corners_B, R_WB, depth_m, hull_points_B=None):
     if depth_m <= 0:
         return bounding_box_corners(groups.reshape(-1, 3))
     R = R_WB.matrix()
-    heights = groups @ R[2]
-    level = heights.max() - depth_m
+    # Each geometry's height from its own points where given: a turned ball's box reaches
+    # higher than the ball.
+    hulls = [None] * len(groups) if hull_points_B is None else \
+        [np.asarray(points) for points in hull_points_B]
+    heights = [(groups[k] if hull is None else hull) @ R[2] for k, hull in enumerate(hulls)]
+    tops = np.array([h.max() for h in heights])
+    level = tops.max() - depth_m
     parts = []
-    for k in np.flatnonzero(heights.max(axis=1) >= level):
-        part = groups[k]
-        if heights[k].min() < level and hull_points_B is not None:
-            points = np.asarray(hull_points_B[k])
+    for k in np.flatnonzero(tops >= level):
+        part, points = groups[k], hulls[k]
+        if points is not None and heights[k].min() < level:
             cut = _slice_above(points, R[2], level)
             # Across: along the world's x and y. An upright cylinder cut is as wide as whole.
             across, whole = cut @ R[:2].T, points @ R[:2].T

@@ -397,6 +397,12 @@ def test_a_geometry_reaching_below_the_depth_is_cut_where_that_narrows_it():
     np.testing.assert_allclose(cut[:, 2].min(), 0.015, atol=1e-12)
     # Cut 5 cm under its top the ball is cut below its equator: as wide as whole.
     np.testing.assert_array_equal(top_part_corners(ball_box, upright, 0.05, [ball]), ball_box)
+    # Turned in its link, its box's corners reach 4.5·√3 = 7.8 cm up, but the ball 4.5 cm:
+    # the cut is taken under the ball's own top (its points: within their spacing).
+    turned = RotationMatrix(RollPitchYaw(0.3, 0.5, 0.2)).matrix()
+    cut = top_part_corners(ball_box @ turned.T, upright, 0.03, [ball @ turned.T])
+    np.testing.assert_allclose(cut.max(axis=0)[:2], [0.04243] * 2, rtol=0.01)
+    np.testing.assert_allclose(cut[:, 2].min(), 0.015, atol=2e-4)
     # The cone and a cap 1 cm across on it (from 10.5 to 11.5 cm): the cap, wholly within 3 cm
     # of the top, counts whole; the cone is cut 1.5 cm under its tip, 4 × 1.5/10 = 0.6 cm from
     # its axis, wider than the cap.
