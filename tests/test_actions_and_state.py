@@ -413,8 +413,8 @@ def test_a_geometry_reaching_below_the_depth_is_cut_where_that_narrows_it():
 
 def test_each_shapes_hull_points_span_its_own_box():
     """`objects.collision_hull_points` for each shape a user's SDF may hold, posed in its link:
-    their bounding box is the geometry's own oriented box in the body frame (round shapes
-    sampled on their extremes), and a mesh's are the vertices of Drake's hull of it."""
+    they lie within the geometry's own oriented box, in the body frame; a box's are its box's
+    corners, and a mesh's the vertices of Drake's hull of it."""
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder

@@ -360,9 +360,9 @@ def test_a_heavy_thin_upright_is_held_in_the_firm_pinch(write, firm_pinch_width_
 @pytest.mark.parametrize("reach_depth_m, lifted", [(0.03, True), (0.0, False)])
 def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
     # The test set's bottle, development draw 0. Read by its neck (what lies within 3 cm of
-    # its top, `scene.reach_depth_m`: its 6 cm neck alone) it is narrow: brought under the pinch point and
-    # pinched there firmly, and lifted. Read whole (its body 7 cm across) it is wrapped, the
-    # fingertips strike its shoulder, and it is knocked over untouched.
+    # its top, `scene.reach_depth_m`: its 6 cm neck alone) it is narrow: brought under the
+    # pinch point and pinched there firmly, and lifted. Read whole (its body 7 cm across) it
+    # is wrapped, the fingertips strike its shoulder, and it is knocked over untouched.
     config = load_config()
     config.scene.reach_depth_m = reach_depth_m
     grasp = make_grasp_diagram(config, resolve_object("bottle"))
@@ -375,7 +375,7 @@ def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
 def test_a_cone_is_lifted_by_its_tip(tmp_path, reach_depth_m, lifted):
     # A cone 6 cm across and 8 cm tall, 100 g, an OBJ mesh made as the test set's cone is
     # (not one of them), development draw 0. Read over its top 3 cm (`scene.reach_depth_m`, its
-    # mesh's hull cut there: 1.8 cm across) it is narrow, brought under the pinch point and
+    # mesh's hull cut there: 2.25 cm across) it is narrow, brought under the pinch point and
     # pinched, and lifted; read over 5.3 cm (4 cm across) it is wrapped, the fingers close
     # in the air over its tip, and it is not.
     from grasp import test_set
