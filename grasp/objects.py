@@ -506,7 +506,7 @@ def _slice_above(points, up, level):
         pairs = np.unique(np.sort(np.vstack([triangles[:, [0, 1]], triangles[:, [1, 2]],
                                              triangles[:, [0, 2]]]), axis=1), axis=0)
     except QhullError:  # flat: every pair
-        pairs = np.array([(i, j) for i in range(len(points)) for j in range(i + 1, len(points))])
+        pairs = np.stack(np.triu_indices(len(points), k=1), axis=1)
     a, b = height[pairs[:, 0]], height[pairs[:, 1]]
     crossing = (a - level) * (b - level) < 0
     a, b, pairs = a[crossing], b[crossing], pairs[crossing]

@@ -403,6 +403,16 @@ def test_a_geometry_reaching_below_the_depth_is_cut_where_that_narrows_it():
     cut = top_part_corners(ball_box @ turned.T, upright, 0.03, [ball @ turned.T])
     np.testing.assert_allclose(cut.max(axis=0)[:2], [0.04243] * 2, rtol=0.01)
     np.testing.assert_allclose(cut[:, 2].min(), 0.015, atol=2e-4)
+    # A flat square (a sheet on edge, 4 cm wide and tall), cut 1 cm under its top: its
+    # corners' pairs, no hull to take, give the cut's box, as wide as whole: whole.
+    sheet = np.array([(-0.02, 0.0, 0.0), (0.02, 0.0, 0.0), (-0.02, 0.0, 0.04), (0.02, 0.0, 0.04)])
+    sheet_box = bounding_box_corners(sheet)
+    np.testing.assert_array_equal(top_part_corners(sheet_box, upright, 0.01, [sheet]), sheet_box)
+    # ... and a flat triangle, its tip up, 4 cm wide and tall: 1 cm wide 1 cm under its tip.
+    triangle = np.array([(-0.02, 0.0, 0.0), (0.02, 0.0, 0.0), (0.0, 0.0, 0.04)])
+    np.testing.assert_allclose(top_part_corners(bounding_box_corners(triangle), upright, 0.01,
+                                                [triangle])[:, 0], [-0.005] * 4 + [0.005] * 4,
+                               atol=1e-12)
     # The cone and a cap 1 cm across on it (from 10.5 to 11.5 cm): the cap, wholly within 3 cm
     # of the top, counts whole; the cone is cut 1.5 cm under its tip, 4 × 1.5/10 = 0.6 cm from
     # its axis, wider than the cap.
