@@ -422,16 +422,22 @@ def _obb_corners_G(obb):
     return (X_GO.rotation().matrix() @ (_SIGNS * obb.half_width()).T).T + X_GO.translation()
 
 
+def _bounded_geometries(plant: MultibodyPlant, scene_graph: SceneGraph, body):
+    """(geometry id, its oriented bounding box, X_BG) of each of the body's collision
+    geometries that has a box: the one order `collision_obb_corners` and
+    `collision_hull_points` give theirs in."""
+    inspector = scene_graph.model_inspector()
+    for geometry_id in plant.GetCollisionGeometriesForBody(body):
+        obb = inspector.GetObbInGeometryFrame(geometry_id)
+        if obb is not None:
+            yield geometry_id, obb, inspector.GetPoseInFrame(geometry_id)
+
+
 def collision_obb_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     """The corners (n x 3, body frame) of each collision geometry's own oriented bounding box
     (a mesh's: of the convex hull Drake uses for it)."""
-    inspector = scene_graph.model_inspector()
     points = []
-    for geometry_id in plant.GetCollisionGeometriesForBody(body):
-        obb = inspector.GetObbInGeometryFrame(geometry_id)
-        if obb is None:
-            continue
-        X_BG = inspector.GetPoseInFrame(geometry_id)
+    for _, obb, X_BG in _bounded_geometries(plant, scene_graph, body):
         points.extend(X_BG.multiply(_obb_corners_G(obb).T).T)
     if not points:
         raise ObjectModelError(f"object body {body.name()!r} has no collision geometry")
@@ -460,7 +466,7 @@ def _circle_points(radius, z, count=48):
     return np.stack([radius * np.cos(phi), radius * np.sin(phi), np.full(count, z)], axis=1)
 
 
-def _shape_points_G(inspector, geometry_id):
+def _shape_points_G(inspector, geometry_id, obb):
     """Points (n x 3, geometry frame) whose convex hull is the geometry's, or that of a
     round shape sampled finely (a mesh: the convex hull Drake uses for it)."""
     shape = inspector.GetShape(geometry_id)
@@ -479,20 +485,15 @@ def _shape_points_G(inspector, geometry_id):
     hull = inspector.GetConvexHull(geometry_id)
     if hull is not None:
         return np.array([hull.vertex(i) for i in range(hull.num_vertices())])
-    return _obb_corners_G(inspector.GetObbInGeometryFrame(geometry_id))
+    return _obb_corners_G(obb)
 
 
 def collision_hull_points(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     """Per collision geometry (in `collision_obb_corners`' order), points in the body frame
     whose convex hull is the geometry's (round shapes finely sampled)."""
     inspector = scene_graph.model_inspector()
-    points = []
-    for geometry_id in plant.GetCollisionGeometriesForBody(body):
-        if inspector.GetObbInGeometryFrame(geometry_id) is None:
-            continue
-        X_BG = inspector.GetPoseInFrame(geometry_id)
-        points.append(X_BG.multiply(_shape_points_G(inspector, geometry_id).T).T)
-    return points
+    return [X_BG.multiply(_shape_points_G(inspector, geometry_id, obb).T).T
+            for geometry_id, obb, X_BG in _bounded_geometries(plant, scene_graph, body)]
 
 
 def _slice_above(points, up, level):
