@@ -251,13 +251,27 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     return law
 
 
+def is_tall(controller_config, height_m) -> bool:
+    """Whether an object `height_m` tall at rest is tall (`controller.tall_height_m`)."""
+    return 0 < controller_config.tall_height_m <= height_m
+
+
 def object_grasp_centre_m(controller_config, height_m) -> list:
     """Where along the palm's face (x, y in P) the approach brings an object `height_m` tall
     at rest: `controller.tall_grasp_centre_m` for a tall one (`controller.tall_height_m`),
     else `controller.grasp_centre_m`."""
     c = controller_config
-    tall = 0 < c.tall_height_m <= height_m
-    return list(c.tall_grasp_centre_m if tall else c.grasp_centre_m)
+    return list(c.tall_grasp_centre_m if is_tall(c, height_m) else c.grasp_centre_m)
+
+
+def close_finger_speed(controller_config, height_m) -> float:
+    """How fast `close` drives the four fingers on an object `height_m` tall at rest:
+    `controller.tall_finger_speed_rad_per_s` on a tall one where it is set, else
+    `controller.finger_speed_rad_per_s` (the thumb keeps its own speed)."""
+    c = controller_config
+    if is_tall(c, height_m) and c.tall_finger_speed_rad_per_s > 0:
+        return c.tall_finger_speed_rad_per_s
+    return c.finger_speed_rad_per_s
 
 
 def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0, height_m=0.0,
@@ -266,7 +280,8 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     at rest across its least width (`state.footprint_least_width`), which decides whether
     `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
     `approach` lands `controller.wide_press_m` lower; `height_m`, its height at rest, where
-    along the palm `approach` brings it (`object_grasp_centre_m`); `greatest_width_m`, its
+    along the palm `approach` brings it (`object_grasp_centre_m`) and how fast `close` drives
+    the fingers (`close_finger_speed`); `greatest_width_m`, its
     footprint's greatest width (`state.footprint_greatest_width`), whether `pinch` drives the
     firm pinch's joints (`controller.firm_pinch_width_m`); `reach_corners_B`, the part of the
     object whose reach tells `approach` a narrow one (by default `corners_B`)."""
@@ -274,17 +289,18 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
 
-    def drive_to(posture):
+    def drive_to(posture, finger_speed=c.finger_speed_rad_per_s):
         indices = np.array([joint_index[j] for j in posture], dtype=int)
         goals = np.array([posture[j] for j in posture])
-        speeds = [c.thumb_speed_rad_per_s if j.startswith("thumb") else c.finger_speed_rad_per_s
+        speeds = [c.thumb_speed_rad_per_s if j.startswith("thumb") else finger_speed
                   for j in posture]
         return posture_law(indices, goals, speeds)
     for name in FINGER_ACTIONS:
         laws[name] = drive_to(c.postures[name])  # config.validate checks that each has one
     wide = 0 < c.wide_close_width_m <= least_width_m
-    if wide:  # the wide posture's joints over close's
-        laws["close"] = drive_to({**c.postures["close"], **c.postures[WIDE_CLOSE]})
+    # A wide object: the wide posture's joints over close's; a tall one: its own finger speed.
+    laws["close"] = drive_to({**c.postures["close"], **(c.postures[WIDE_CLOSE] if wide else {})},
+                             close_finger_speed(c, height_m))
     if 0 < c.firm_pinch_width_m and greatest_width_m <= c.firm_pinch_width_m:
         # A thin upright (a pen): the firm pinch's joints over pinch's.
         laws["pinch"] = drive_to({**c.postures["pinch"], **c.postures[FIRM_PINCH]})

@@ -128,6 +128,10 @@ class ControllerConfig:
     # (0: never; README, "The test set").
     tall_height_m: float = 0.0  # default.yaml: 0.125
     tall_grasp_centre_m: list[float] = field(default_factory=lambda: [0.05, 0.0])
+    # ... and `close` drives the four fingers at this speed on it: the thumb, at its own, hooks
+    # the near rim first and the fingers then take the far side without leaning it over
+    # (0: finger_speed_rad_per_s, as any object; README, "The test set").
+    tall_finger_speed_rad_per_s: float = 0.0  # default.yaml: 1.5
     # An object whose footprint at rest is no wider than this in any direction (a pen, a thin
     # cylinder standing) is pinched with the `pinch_firm` posture's joints over the pinch
     # posture's: their targets lie past each other, so the tips squeeze what lies between.
@@ -474,6 +478,7 @@ def validate(config: GraspConfig) -> GraspConfig:
     zero_means = {"turn_clearance_m": "never", "narrow_reach_m": "never",
                   "low_pinch_depth_m": "never", "wide_close_width_m": "never",
                   "wide_press_m": "landed on as any object", "tall_height_m": "never",
+                  "tall_finger_speed_rad_per_s": "finger_speed_rad_per_s",
                   "firm_pinch_width_m": "never"}
     for name, zero in zero_means.items():
         value = getattr(c, name)

@@ -335,6 +335,9 @@ POLICY_SETTINGS = (
                   "brings a tall object nearer the thumb with controller.tall_height_m =", "m"),
     PolicySetting("controller.tall_grasp_centre_m",
                   "brings a tall object under controller.tall_grasp_centre_m =", "m"),
+    PolicySetting("controller.tall_finger_speed_rad_per_s",
+                  "closes on a tall object with controller.tall_finger_speed_rad_per_s =",
+                  "rad/s"),
     PolicySetting("scene.reach_depth_m",
                   "reads an object's reach from its top part with scene.reach_depth_m =", "m"),
     PolicySetting("controller.firm_pinch_width_m",
@@ -931,6 +934,7 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             # ... and, for an object this tall at rest or taller, this one instead
             "tall_height_m": acting.controller.tall_height_m,
             "tall_grasp_centre_m": list(acting.controller.tall_grasp_centre_m),
+            "tall_finger_speed_rad_per_s": acting.controller.tall_finger_speed_rad_per_s,
             "firm_pinch_width_m": acting.controller.firm_pinch_width_m,
             "reach_depth_m": acting.scene.reach_depth_m,
             "ranges": ranges_out, "replayed_from": dict(replayed_from or {}),

@@ -554,6 +554,36 @@ def test_the_approach_brings_a_tall_object_nearer_the_thumb(config):
     assert landed(0.20)[0] == pytest.approx(-0.06, abs=1e-12)
 
 
+def test_close_drives_a_tall_objects_fingers_at_their_own_speed(config):
+    """With `tall_finger_speed_rad_per_s` 1.5 rad/s, `close` moves the four fingers' joints
+    1.5 × 0.02 = 0.03 rad a control period on an object at least `tall_height_m` tall, and
+    3 × 0.02 = 0.06 rad on a shorter one (`finger_speed_rad_per_s`); the thumb's at its own
+    6 × 0.02 = 0.12 rad either way. Both end at the close posture's goals. The other finger
+    actions keep the fingers' speed."""
+    c = config.controller
+    c.finger_speed_rad_per_s, c.thumb_speed_rad_per_s = 3.0, 6.0
+    c.tall_height_m, c.tall_finger_speed_rad_per_s = 0.125, 1.5
+    box = np.array([(x, y, z) for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (0.0, 0.2)])
+    fingers = [J[f"{d}_flex{k}"] for d in hand.FINGERS for k in (1, 2, 3)]
+    thumb = [J["thumb_flex1"], J["thumb_flex2"]]
+
+    def closing(height_m, periods, action="close"):
+        return driven(actions.make_action_laws(c, box, np.zeros(3), 0.06, height_m)[action],
+                      periods)
+
+    np.testing.assert_allclose(closing(0.20, 1)[fingers], 0.03, atol=1e-12)
+    np.testing.assert_allclose(closing(0.125, 1)[fingers], 0.03, atol=1e-12)  # the threshold
+    np.testing.assert_allclose(closing(0.11, 1)[fingers], 0.06, atol=1e-12)
+    for height_m in (0.20, 0.11):
+        np.testing.assert_allclose(closing(height_m, 1)[thumb], 0.12, atol=1e-12)
+        goals = [c.postures["close"][name] for name in np.array(hand.HAND_JOINTS)[fingers]]
+        np.testing.assert_allclose(closing(height_m, 100)[fingers], goals, atol=1e-12)
+    # `pinch` on the tall object: the index at the fingers' speed, as on any object.
+    assert closing(0.20, 1, "pinch")[J["index_flex1"]] == pytest.approx(0.06, abs=1e-12)
+    c.tall_finger_speed_rad_per_s = 0.0  # off: the fingers' speed on every object
+    np.testing.assert_allclose(closing(0.20, 1)[fingers], 0.06, atol=1e-12)
+
+
 def test_a_basis_action_steps_the_command_and_bounds_the_palms_lead(config):
     """`lift` at 0.12 m/s for one 20 ms period raises the palm target 2.4 mm; a target that
     would run more than the lead limit ahead of the measured palm is held back to it."""

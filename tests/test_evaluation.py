@@ -458,6 +458,7 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
         assert (result["tall_height_m"], result["tall_grasp_centre_m"]) == (
             (0.2, [0.045, 0.0]) if name == "slow" else (0.125, [0.05, 0.0]))
         assert result["firm_pinch_width_m"] == (0.03 if name == "slow" else 0.045)
+        assert result["tall_finger_speed_rad_per_s"] == 1.5  # the config's, both trained so
         assert result["reach_depth_m"] == (0.02 if name == "slow" else 0.03)
         assert _TimedPolicy.asked == times
     # The caller's config is left as it was.
@@ -495,10 +496,12 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     config.controller.wide_close_width_m = 0.0  # ... and closes on a wide object as on any
     config.controller.wide_press_m = 0.0  # ... and lands on it as on any
     config.controller.tall_height_m = 0.0  # ... and brings a tall one where it brings any
+    config.controller.tall_finger_speed_rad_per_s = 0.0  # ... and closes on it as on any
     config.controller.firm_pinch_width_m = 0.0  # ... and pinches a pen as anything
     config.scene.reach_depth_m = 0.0  # ... and reads the reach of the whole object
     readings, halves, centres, climbs, pinches, wides, presses, talls, firms, depths = \
         [], [], [], [], [], [], [], [], [], []
+    tall_speeds = []
     for text in (None, "framed", "before"):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
         trained = load_config()
@@ -510,6 +513,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         trained.controller.wide_press_m = 0.01
         trained.controller.tall_height_m = 0.12
         trained.controller.tall_grasp_centre_m = [0.045, 0.0]
+        trained.controller.tall_finger_speed_rad_per_s = 1.2
         trained.controller.firm_pinch_width_m = 0.04
         trained.scene.reach_depth_m = 0.05
         if text is not None:
@@ -532,6 +536,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         wides.append(acting.controller.wide_close_width_m)
         presses.append(acting.controller.wide_press_m)
         talls.append((acting.controller.tall_height_m, acting.controller.tall_grasp_centre_m))
+        tall_speeds.append(acting.controller.tall_finger_speed_rad_per_s)
         firms.append(acting.controller.firm_pinch_width_m)
         depths.append(acting.scene.reach_depth_m)
     assert readings == [2.0, 0.0, 0.0]
@@ -544,6 +549,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     # ... and brings a tall object where it was trained to (a file from before: as any).
     assert [height for height, _ in talls] == [0.0, 0.12, 0.0]
     assert talls[1][1] == [0.045, 0.0]
+    assert tall_speeds == [0.0, 1.2, 0.0]  # ... and closes on it at the fingers' speed it was
     assert firms == [0.0, 0.04, 0.0]  # ... and pinches a thin upright firmly so
     assert depths == [0.0, 0.05, 0.0]  # ... and reads a bottle by its neck so
     # An elongated or symmetric object's turn read modulo a half turn, but by a file from

@@ -25,6 +25,7 @@ controller:
   wide_press_m: 0.011  # ... and landed on 1.1 cm lower, the palm pressed on its top (README)
   tall_height_m: 0.125  # this tall at rest: brought under tall_grasp_centre_m (README)
   tall_grasp_centre_m: [0.05, 0.0]  # 1 cm nearer the thumb than grasp_centre_m
+  tall_finger_speed_rad_per_s: 1.5  # ... and closed on with the fingers at half speed (README)
   firm_pinch_width_m: 0.045  # no wider than this at rest (a pen standing): pinched with pinch_firm
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
