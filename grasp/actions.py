@@ -264,12 +264,18 @@ def object_grasp_centre_m(controller_config, height_m) -> list:
     return list(c.tall_grasp_centre_m if is_tall(c, height_m) else c.grasp_centre_m)
 
 
-def close_finger_speed(controller_config, height_m) -> float:
-    """How fast `close` drives the four fingers on an object `height_m` tall at rest:
-    `controller.tall_finger_speed_rad_per_s` on a tall one where it is set, else
-    `controller.finger_speed_rad_per_s` (the thumb keeps its own speed)."""
+def close_finger_speed(controller_config, height_m, greatest_width_m=math.inf) -> float:
+    """How fast `close` drives the four fingers on an object `height_m` tall at rest, its
+    footprint's corners `greatest_width_m` apart at the most: on a tall one with a rim for
+    the thumb to hook, `controller.tall_finger_speed_rad_per_s` where it is set; else
+    `controller.finger_speed_rad_per_s`. The thumb keeps its own speed. A narrow upright,
+    whose footprint fits in a square 2 `controller.narrow_reach_m` on a side (corners under
+    2√2 of it apart: a pen, a bottle read by its neck, brought under the pinch point), has
+    no such rim: closed on slowly, the scripted grasp let made ones slip (README, "The test
+    set")."""
     c = controller_config
-    if is_tall(c, height_m) and c.tall_finger_speed_rad_per_s > 0:
+    if c.tall_finger_speed_rad_per_s > 0 and is_tall(c, height_m) and \
+            greatest_width_m >= 2 * math.sqrt(2) * c.narrow_reach_m:
         return c.tall_finger_speed_rad_per_s
     return c.finger_speed_rad_per_s
 
@@ -281,9 +287,10 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
     `approach` lands `controller.wide_press_m` lower; `height_m`, its height at rest, where
     along the palm `approach` brings it (`object_grasp_centre_m`) and how fast `close` drives
-    the fingers (`close_finger_speed`); `greatest_width_m`, its
-    footprint's greatest width (`state.footprint_greatest_width`), whether `pinch` drives the
-    firm pinch's joints (`controller.firm_pinch_width_m`); `reach_corners_B`, the part of the
+    the fingers (`close_finger_speed`); `greatest_width_m`, its footprint's greatest width
+    (`state.footprint_greatest_width`), whether `pinch` drives the firm pinch's joints
+    (`controller.firm_pinch_width_m`) and `close` the fingers at their own speed whatever its
+    height (`close_finger_speed`); `reach_corners_B`, the part of the
     object whose reach tells `approach` a narrow one (by default `corners_B`)."""
     c = controller_config
     laws = {"hold": hold_law}
@@ -300,7 +307,7 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     wide = 0 < c.wide_close_width_m <= least_width_m
     # A wide object: the wide posture's joints over close's; a tall one: its own finger speed.
     laws["close"] = drive_to({**c.postures["close"], **(c.postures[WIDE_CLOSE] if wide else {})},
-                             close_finger_speed(c, height_m))
+                             close_finger_speed(c, height_m, greatest_width_m))
     if 0 < c.firm_pinch_width_m and greatest_width_m <= c.firm_pinch_width_m:
         # A thin upright (a pen): the firm pinch's joints over pinch's.
         laws["pinch"] = drive_to({**c.postures["pinch"], **c.postures[FIRM_PINCH]})

@@ -128,9 +128,11 @@ class ControllerConfig:
     # (0: never; README, "The test set").
     tall_height_m: float = 0.0  # default.yaml: 0.125
     tall_grasp_centre_m: list[float] = field(default_factory=lambda: [0.05, 0.0])
-    # ... and `close` drives the four fingers at this speed on it: the thumb, at its own, hooks
-    # the near rim first and the fingers then take the far side without leaning it over
-    # (0: finger_speed_rad_per_s, as any object; README, "The test set").
+    # ... and `close` drives the four fingers at this speed on it, a narrow upright (a pen, a
+    # bottle read by its neck: within a square 2 narrow_reach_m on a side) excepted: the
+    # thumb, at its own, hooks the near rim first and the fingers then take the far side
+    # without leaning it over (0: finger_speed_rad_per_s, as any object; README, "The test
+    # set").
     tall_finger_speed_rad_per_s: float = 0.0  # default.yaml: 1.5
     # An object whose footprint at rest is no wider than this in any direction (a pen, a thin
     # cylinder standing) is pinched with the `pinch_firm` posture's joints over the pinch

@@ -558,22 +558,28 @@ def test_close_drives_a_tall_objects_fingers_at_their_own_speed(config):
     """With `tall_finger_speed_rad_per_s` 1.5 rad/s, `close` moves the four fingers' joints
     1.5 × 0.02 = 0.03 rad a control period on an object at least `tall_height_m` tall, and
     3 × 0.02 = 0.06 rad on a shorter one (`finger_speed_rad_per_s`); the thumb's at its own
-    6 × 0.02 = 0.12 rad either way. Both end at the close posture's goals. The other finger
-    actions keep the fingers' speed."""
+    6 × 0.02 = 0.12 rad either way. Both end at the close posture's goals. A narrow upright
+    (its footprint's corners less than 2√2 `narrow_reach_m` = 5.09 cm apart), however tall,
+    and the other finger actions keep the fingers' speed."""
     c = config.controller
     c.finger_speed_rad_per_s, c.thumb_speed_rad_per_s = 3.0, 6.0
     c.tall_height_m, c.tall_finger_speed_rad_per_s = 0.125, 1.5
+    c.narrow_reach_m = 0.018
     box = np.array([(x, y, z) for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (0.0, 0.2)])
     fingers = [J[f"{d}_flex{k}"] for d in hand.FINGERS for k in (1, 2, 3)]
     thumb = [J["thumb_flex1"], J["thumb_flex2"]]
 
-    def closing(height_m, periods, action="close"):
-        return driven(actions.make_action_laws(c, box, np.zeros(3), 0.06, height_m)[action],
-                      periods)
+    def closing(height_m, periods, action="close", greatest_width_m=0.085):
+        return driven(actions.make_action_laws(c, box, np.zeros(3), 0.06, height_m,
+                                               greatest_width_m)[action], periods)
 
     np.testing.assert_allclose(closing(0.20, 1)[fingers], 0.03, atol=1e-12)
     np.testing.assert_allclose(closing(0.125, 1)[fingers], 0.03, atol=1e-12)  # the threshold
     np.testing.assert_allclose(closing(0.11, 1)[fingers], 0.06, atol=1e-12)
+    np.testing.assert_allclose(closing(0.20, 1, greatest_width_m=0.0509)[fingers], 0.06,
+                               atol=1e-12)  # a narrow upright
+    np.testing.assert_allclose(closing(0.20, 1, greatest_width_m=0.0510)[fingers], 0.03,
+                               atol=1e-12)
     for height_m in (0.20, 0.11):
         np.testing.assert_allclose(closing(height_m, 1)[thumb], 0.12, atol=1e-12)
         goals = [c.postures["close"][name] for name in np.array(hand.HAND_JOINTS)[fingers]]
