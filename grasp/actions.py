@@ -204,7 +204,7 @@ def under_the_pinch(R_WP, corners_W, p_WOcm, narrow_reach_m, across=True) -> boo
 
 def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, safe_height_m,
                  speed_m_per_s, narrow_reach_m=0.0, p_PN=None, low_pinch_depth_m=0.0,
-                 reach_corners_B=None):
+                 reach_corners_B=None, rim_radius_m=0.0, rim_height_m=0.0):
     """Brings the grasp centre over the object's centre of mass and the palm face onto its top
     (`clearance_m` above it; where negative, below it: pressed on it); for a narrow object
     (`under_the_pinch`), the pinch point `p_PN` (in P) in place of the grasp centre. With a
@@ -212,7 +212,10 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
     and the palm stops no lower than that above its centre of mass, so that a low one (a rod
     lying) is pinched across its middle rather than the fingertips meeting the table (0:
     neither). Narrow is read from `reach_corners_B` (by default `corners_B`): the part of the
-    object the state's e_PO_x, e_PO_y read (a bottle's neck).
+    object the state's e_PO_x, e_PO_y read (a bottle's neck). With a `rim_radius_m` (a flat
+    ring's, `objects.flat_ring_radius`), the ring's rim goes under the pinch point instead,
+    its centre `rim_radius_m` from it toward the wrist, and the palm's face stops
+    `rim_height_m` above its centre of mass.
 
     While the grasp centre is more than `align_tolerance_m` away horizontally, the palm does not
     descend (and climbs to `safe_height_m` above the landing height), so an approach from beside
@@ -229,12 +232,16 @@ def approach_law(corners_B, p_BoBcm_B, p_PG, clearance_m, align_tolerance_m, saf
         centre_xy = p_WOcm[:2]
         top_z = corners_W[:, 2].max()
         X_WP = hand.palm_pose(q_d[:4])
-        landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
-        narrow = under_the_pinch(X_WP.rotation(), reach_W, p_WOcm, narrow_reach_m,
-                                 across=low_pinch_depth_m > 0)
-        if narrow:
-            landing_z = max(landing_z, p_WOcm[2] + low_pinch_depth_m)
-        p_WG = X_WP.multiply(p_PN if narrow else p_PG)
+        if rim_radius_m > 0:
+            landing_z = p_WOcm[2] + rim_height_m + hand.PALM_HALF_THICKNESS_M
+            p_WG = X_WP.multiply(p_PN - [rim_radius_m, 0.0, 0.0])
+        else:
+            landing_z = top_z + clearance_m + hand.PALM_HALF_THICKNESS_M
+            narrow = under_the_pinch(X_WP.rotation(), reach_W, p_WOcm, narrow_reach_m,
+                                     across=low_pinch_depth_m > 0)
+            if narrow:
+                landing_z = max(landing_z, p_WOcm[2] + low_pinch_depth_m)
+            p_WG = X_WP.multiply(p_PN if narrow else p_PG)
         goal = q_d[PALM].copy()
         goal[:2] += centre_xy - p_WG[:2]
         if np.linalg.norm(goal[:2] - q_d[:2]) > align_tolerance_m:
@@ -281,7 +288,7 @@ def close_finger_speed(controller_config, height_m, greatest_width_m=math.inf) -
 
 
 def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0, height_m=0.0,
-                     greatest_width_m=math.inf, reach_corners_B=None):
+                     greatest_width_m=math.inf, reach_corners_B=None, ring_radius_m=0.0):
     """The control law of each basis action, by name. `least_width_m`: the object's footprint
     at rest across its least width (`state.footprint_least_width`), which decides whether
     `close` drives the thumb of the wide posture (`controller.wide_close_width_m`) and
@@ -291,7 +298,10 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     (`state.footprint_greatest_width`), whether `pinch` drives the firm pinch's joints
     (`controller.firm_pinch_width_m`) and `close` the fingers at their own speed whatever its
     height (`close_finger_speed`); `reach_corners_B`, the part of the
-    object whose reach tells `approach` a narrow one (by default `corners_B`)."""
+    object whose reach tells `approach` a narrow one (by default `corners_B`);
+    `ring_radius_m`, a flat ring's (`objects.flat_ring_radius`; 0: none), whether `approach`
+    brings its rim under the pinch point and `pinch` drives the firm pinch's joints
+    (`controller.rim_pinch_height_m`)."""
     c = controller_config
     laws = {"hold": hold_law}
     joint_index = {name: i for i, name in enumerate(hand.HAND_JOINTS)}
@@ -308,8 +318,9 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
     # A wide object: the wide posture's joints over close's; a tall one: its own finger speed.
     laws["close"] = drive_to({**c.postures["close"], **(c.postures[WIDE_CLOSE] if wide else {})},
                              close_finger_speed(c, height_m, greatest_width_m))
-    if 0 < c.firm_pinch_width_m and greatest_width_m <= c.firm_pinch_width_m:
-        # A thin upright (a pen): the firm pinch's joints over pinch's.
+    rim_radius = ring_radius_m if c.rim_pinch_height_m > 0 else 0.0
+    if 0 < c.firm_pinch_width_m and greatest_width_m <= c.firm_pinch_width_m or rim_radius > 0:
+        # A thin upright (a pen), a ring's rim: the firm pinch's joints over pinch's.
         laws["pinch"] = drive_to({**c.postures["pinch"], **c.postures[FIRM_PINCH]})
     # A wide object's top is landed on lower, pressed (`controller.wide_press_m`).
     clearance_m = c.approach_clearance_m - (c.wide_press_m if wide else 0.0)
@@ -319,7 +330,8 @@ def make_action_laws(controller_config, corners_B, p_BoBcm_B, least_width_m=0.0,
                                     c.approach_safe_height_m,
                                     c.approach_speed_m_per_s, c.narrow_reach_m,
                                     np.array([*c.pinch_point_m, hand.PINCH_DEPTH_M]),
-                                    c.low_pinch_depth_m, reach_corners_B)
+                                    c.low_pinch_depth_m, reach_corners_B,
+                                    rim_radius, c.rim_pinch_height_m)
     for name, direction in PALM_MOVES.items():
         laws[name] = palm_move_law(direction, c.palm_speed_m_per_s)
     for name, sign in WRIST_TURNS.items():

@@ -140,6 +140,12 @@ class ControllerConfig:
     # The pinch posture's tips meet about 2.5 cm apart: a 2.6 cm cylinder of 350 g slipped
     # out in the lift, and a pen was never touched (0: never; README, "The test set").
     firm_pinch_width_m: float = 0.0  # default.yaml: 0.045, with its posture
+    # A flat ring (objects.flat_ring_radius: a bangle lying) is brought with its rim under the
+    # pinch point, the thumb over its hole, the palm's face this far above its centre of mass,
+    # and pinched there with the firm pinch's joints, thumb inside and index outside. Wrapped
+    # or pinched across its middle, a ring 9.4 cm across was never lifted: the closing
+    # fingers meet the table (0: a ring is approached as any object; README, "The test set").
+    rim_pinch_height_m: float = 0.0  # default.yaml: 0.058
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
 
@@ -481,13 +487,14 @@ def validate(config: GraspConfig) -> GraspConfig:
                   "low_pinch_depth_m": "never", "wide_close_width_m": "never",
                   "wide_press_m": "landed on as any object", "tall_height_m": "never",
                   "tall_finger_speed_rad_per_s": "finger_speed_rad_per_s",
-                  "firm_pinch_width_m": "never"}
+                  "firm_pinch_width_m": "never", "rim_pinch_height_m": "never"}
     for name, zero in zero_means.items():
         value = getattr(c, name)
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"controller.{name} must be a number >= 0 (0: {zero}), got {value}")
     for name, posture, what in (("wide_close_width_m", WIDE_CLOSE, "close a wide object"),
-                                ("firm_pinch_width_m", FIRM_PINCH, "pinch a thin object")):
+                                ("firm_pinch_width_m", FIRM_PINCH, "pinch a thin object"),
+                                ("rim_pinch_height_m", FIRM_PINCH, "pinch a ring's rim")):
         if getattr(c, name) > 0 and posture not in c.postures:
             raise ConfigError(f"controller.{name} is {getattr(c, name)}, but controller.postures "
                               f"has no posture {posture!r} to {what} with")

@@ -27,7 +27,8 @@ from grasp import actions, hand
 from grasp.contacts import combined_friction
 from grasp.config import GraspConfig
 from grasp.objects import (ObjectSource, add_package, bounding_box_corners,
-                           collision_hull_points, collision_obb_corners, top_part_corners,
+                           collision_hull_points, collision_obb_corners, flat_ring_radius,
+                           top_part_corners,
                            max_surface_distance, package_url, place_object,
                            make_rigid_hydroelastic, prepare_user_object, resolve_object,
                            the_free_body, top_centre_W)
@@ -148,6 +149,7 @@ class Scene:
     object_least_width_m: float  # its footprint's least width (state.footprint_least_width)
     object_greatest_width_m: float  # ... and its top part's greatest (footprint_greatest_width)
     object_height_m: float  # its height at rest, from its collision geometry's box corners
+    object_ring_radius_m: float  # a flat ring's radius (objects.flat_ring_radius), else 0
     joints: list
     actuators: list
     q_start: np.ndarray
@@ -195,8 +197,10 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
     # reads an elongated object's turn from.
     obb_corners_B = collision_obb_corners(plant, scene_graph, object_body)
     corners_B = bounding_box_corners(obb_corners_B)
+    hull_points_B = collision_hull_points(plant, scene_graph, object_body)
     reach_corners_B = top_part_corners(obb_corners_B, X_MB.rotation(), config.scene.reach_depth_m,
-                                       collision_hull_points(plant, scene_graph, object_body))
+                                       hull_points_B)
+    ring_radius = flat_ring_radius(X_MB.rotation(), hull_points_B, object_body.default_com())
     R_BS = reading_frame(X_MB.rotation(), obb_corners_B, config.scene.elongated_ratio)
     half_turn = (config.scene.elongated_half_turn or config.scene.symmetric_half_turn) \
         and reads_modulo_half_turn(X_MB.rotation(), obb_corners_B, object_body.default_com(),
@@ -225,7 +229,7 @@ def add_scene(builder: DiagramBuilder, config: GraspConfig, object_source: Objec
                  object_R_BS=R_BS,
                  object_half_turn=half_turn, object_quarter_turn=quarter_turn,
                  object_least_width_m=least_width, object_greatest_width_m=greatest_width,
-                 object_height_m=height, joints=joints,
+                 object_height_m=height, object_ring_radius_m=ring_radius, joints=joints,
                  actuators=actuators, q_start=q_start)
 
 
@@ -270,7 +274,8 @@ def _add_hand_control(builder, config: GraspConfig, scene: Scene) -> actions.Han
     q_upper = np.array([j.position_upper_limits()[0] for j in scene.joints])
     laws = actions.make_action_laws(c, scene.object_corners_B, object_body.default_com(),
                                     scene.object_least_width_m, scene.object_height_m,
-                                    scene.object_greatest_width_m, scene.object_reach_corners_B)
+                                    scene.object_greatest_width_m, scene.object_reach_corners_B,
+                                    scene.object_ring_radius_m)
     effort = np.array([a.effort_limit() for a in scene.actuators])
     palm_ki = np.array([c.palm.kp * c.palm.ki_per_s] * 3 + [c.wrist.kp * c.wrist.ki_per_s])
     # Lead limit: the palm target never runs more than this ahead of the palm (≈ 60 N at kp).

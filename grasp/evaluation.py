@@ -342,6 +342,8 @@ POLICY_SETTINGS = (
                   "reads an object's reach from its top part with scene.reach_depth_m =", "m"),
     PolicySetting("controller.firm_pinch_width_m",
                   "pinches a thin upright firmly with controller.firm_pinch_width_m =", "m"),
+    PolicySetting("controller.rim_pinch_height_m",
+                  "pinches a flat ring's rim with controller.rim_pinch_height_m =", "m"),
 )
 
 
@@ -936,6 +938,7 @@ def summarize(records, object_name, policy_name, condition, seed, ranges, acting
             "tall_grasp_centre_m": list(acting.controller.tall_grasp_centre_m),
             "tall_finger_speed_rad_per_s": acting.controller.tall_finger_speed_rad_per_s,
             "firm_pinch_width_m": acting.controller.firm_pinch_width_m,
+            "rim_pinch_height_m": acting.controller.rim_pinch_height_m,
             "reach_depth_m": acting.scene.reach_depth_m,
             "ranges": ranges_out, "replayed_from": dict(replayed_from or {}),
             "per_trial": records}

@@ -548,6 +548,64 @@ def top_part_corners(obb_corners_B, R_WB, depth_m, hull_points_B=None):
     return bounding_box_corners(np.vstack(parts))
 
 
+# A flat ring (`flat_ring_radius`): at most this tall lying at rest, its hole at least this far
+# from its centre of mass all round (the thumb's tip goes in it), its band of material at most
+# this wide, and no gap wider than this angle in it seen from the centre.
+RING_MAX_HEIGHT_M = 0.04
+RING_MIN_HOLE_M = 0.02
+RING_MAX_BAND_M = 0.03
+RING_MAX_GAP_RAD = math.pi / 3
+
+
+def flat_ring_radius(R_WB, hull_points_B, p_BoBcm_B) -> float:
+    """The radius (m) of a flat ring lying at rest, the body turned by R_WB: the middle of the
+    band its collision geometries (`collision_hull_points`) cover seen from above, about its
+    centre of mass, where the rim pinch takes it; 0 if it is not one. A ring has a hole at
+    its centre of mass that no geometry's convex hull covers (a ring made of one mesh has
+    none: Drake's point contact uses the mesh's convex hull), and its pieces go all round
+    it (a banana's centre of mass lies off its pieces on one side)."""
+    R = R_WB.matrix()
+    pieces = [np.asarray(points) @ R.T for points in hull_points_B]
+    if np.ptp(np.vstack(pieces)[:, 2]) > RING_MAX_HEIGHT_M:
+        return 0.0
+    centre = (R @ np.asarray(p_BoBcm_B, dtype=float))[:2]
+    inner, outer = math.inf, 0.0
+    covered = np.zeros(360, dtype=bool)  # the directions from the centre a piece lies in, by degree
+    for points in pieces:
+        xy = points[:, :2] - centre
+        try:
+            hull = ConvexHull(xy)
+        except QhullError:  # flat seen from above: its points stand for it
+            corners, edges = xy, []
+        else:
+            if (hull.equations[:, :2] @ np.zeros(2) + hull.equations[:, 2] <= 0).all():
+                return 0.0  # it covers the centre: a disc, a plate, a mesh ring's hull
+            corners = xy[hull.vertices]
+            edges = zip(corners, np.roll(corners, -1, axis=0))
+        inner = min(inner, min([_distance_to_segment(a, b) for a, b in edges] or
+                               [np.hypot(*corners.T).min()]))
+        outer = max(outer, np.hypot(*corners.T).max())
+        # The centre lies outside the piece, so its directions span less than a half turn.
+        mean = math.atan2(*corners.mean(axis=0)[::-1])
+        turn = np.angle(np.exp(1j * (np.arctan2(corners[:, 1], corners[:, 0]) - mean)))
+        first, last = np.degrees(mean + turn.min()), np.degrees(mean + turn.max())
+        covered[np.arange(math.floor(first), math.ceil(last) + 1) % 360] = True
+    if inner < RING_MIN_HOLE_M or outer - inner > RING_MAX_BAND_M or not covered.any():
+        return 0.0
+    # The widest gap, round the circle: the longest run of uncovered degrees, twice over.
+    runs = np.diff(np.flatnonzero(np.concatenate([covered, covered])))
+    if runs.max() - 1 > math.degrees(RING_MAX_GAP_RAD):
+        return 0.0
+    return float((inner + outer) / 2)
+
+
+def _distance_to_segment(a, b) -> float:
+    """How far the origin lies from the segment between 2-D points a and b."""
+    ab = b - a
+    t = np.clip(-(a @ ab) / (ab @ ab), 0.0, 1.0) if ab @ ab > 0 else 0.0
+    return float(np.hypot(*(a + t * ab)))
+
+
 def collision_box_corners(plant: MultibodyPlant, scene_graph: SceneGraph, body):
     """Corners (8 x 3, body frame) of a box, along the body's axes, that bounds the body's
     collision geometry.

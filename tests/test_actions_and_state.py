@@ -979,3 +979,78 @@ def test_the_judge_reads_the_turn_a_square_object_made_across_the_eighth_turn():
     p_ref, R_ref = _object_in_palm(grasp, context)
     shift, turn = _pose_change(grasp, later, p_ref, R_ref)
     assert shift == pytest.approx(0.0, abs=1e-9) and turn == pytest.approx(0.03, abs=1e-9)
+
+
+def test_a_flat_ring_is_told_by_its_hole_and_its_radius_worked_by_hand():
+    """`objects.flat_ring_radius`, on point sets made by hand. Twelve balls 2 cm across on a
+    circle of 4 cm, lying: the band they cover seen from above runs from 3 to 5 cm from the
+    centre, so the radius is 4 cm. One ball taken out leaves a gap of 60° − 2·asin(1/4) = 31°
+    (a ring still); three, 91°, past the 60° allowed (an arc, as a banana is, read as no
+    ring). Not rings either: a disc (its hull covers the centre), a ring whose hole is 1.5 cm
+    from its centre (the thumb's tip needs 2), one with a ball raised 5 cm (4 cm tall at
+    most), and a square frame 10 cm across of bars 1 cm wide, whose band runs from 4 cm (the
+    bars' inner edges) to 7.07 cm (the corners): wider than 3 cm."""
+    import math
+
+    from grasp.objects import _circle_points, _sphere_points, flat_ring_radius
+
+    lying = RotationMatrix()
+
+    def balls(count, radius, skip=(), raised=()):
+        return [_sphere_points() * 0.01 + [radius * math.cos(2 * math.pi * k / count),
+                                           radius * math.sin(2 * math.pi * k / count),
+                                           0.01 + (0.05 if k in raised else 0.0)]
+                for k in range(count) if k not in skip]
+
+    centre = [0.0, 0.0, 0.01]
+    assert flat_ring_radius(lying, balls(12, 0.04), centre) == pytest.approx(0.04, abs=1e-12)
+    assert flat_ring_radius(lying, balls(12, 0.04, skip=(0,)), centre) == \
+        pytest.approx(0.04, abs=1e-12)
+    assert flat_ring_radius(lying, balls(12, 0.04, skip=(0, 1, 2)), centre) == 0.0
+    assert flat_ring_radius(lying, balls(12, 0.025), centre) == 0.0
+    assert flat_ring_radius(lying, balls(12, 0.04, raised=(3,)), centre) == 0.0
+    disc = np.vstack([_circle_points(0.05, z) for z in (0.0, 0.02)])
+    assert flat_ring_radius(lying, [disc], centre) == 0.0
+
+    def bar(x0, x1, y0, y1):
+        return np.array([(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (0.0, 0.01)])
+
+    frame = [bar(0.04, 0.05, -0.05, 0.05), bar(-0.05, -0.04, -0.05, 0.05),
+             bar(-0.05, 0.05, 0.04, 0.05), bar(-0.05, 0.05, -0.05, -0.04)]
+    assert flat_ring_radius(lying, frame, centre) == 0.0
+    # The frame's bars 2 mm narrower across the band (inner edges at 4.2 cm, the band 2.87
+    # cm): a ring, its radius the band's middle, (4.2 + 5·√2) / 2.
+    frame = [bar(0.042, 0.05, -0.05, 0.05), bar(-0.05, -0.042, -0.05, 0.05),
+             bar(-0.05, 0.05, 0.042, 0.05), bar(-0.05, 0.05, -0.05, -0.042)]
+    assert flat_ring_radius(lying, frame, centre) == \
+        pytest.approx((0.042 + 0.05 * math.sqrt(2)) / 2, abs=1e-12)
+
+
+def test_the_approach_brings_a_rings_rim_under_the_pinch_point(config):
+    """On a flat ring (`ring_radius_m`), `approach` brings its centre `ring_radius_m` from the
+    pinch point toward the wrist, and the palm's face `rim_pinch_height_m` above its centre
+    of mass; `pinch` drives the firm pinch's joints. Worked by hand: a ring of radius 4 cm,
+    its centre of mass at (0, 0, 0.01), the wrist unturned (x_P = x_W, y_P = −y_W), the
+    pinch point at (3.55, −3.7) cm: its centre goes to (−0.45, −3.7) cm in P, the palm to
+    x = 0.0045, y = −0.037 m, its height 0.01 + 0.058 + 0.0125 = 0.0805 m. With the option
+    at 0 the ring is landed on as any object: the grasp centre over it, x = −0.06 m, the
+    palm's face 4 mm above its top, 0.02 + 0.004 + 0.0125 = 0.0365 m, and the plain pinch."""
+    c = config.controller
+    c.pinch_point_m, c.grasp_centre_m, c.approach_clearance_m = [0.0355, -0.037], [0.06, 0.0], \
+        0.004
+    c.rim_pinch_height_m, c.firm_pinch_width_m = 0.058, 0.045
+    ring = np.array([(x, y, z) for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (0.0, 0.02)])
+
+    def laws():
+        return actions.make_action_laws(c, ring, np.array([0.0, 0.0, 0.01]), 0.0, 0.02, 0.14,
+                                        ring_radius_m=0.04)
+
+    landed = driven(laws()["approach"], 500, palm_z=0.3)
+    np.testing.assert_allclose(landed[:3], [0.0045, -0.037, 0.0805], atol=1e-12)
+    pinched = driven(laws()["pinch"], 100)
+    assert pinched[J["index_flex1"]] == pytest.approx(c.postures["pinch_firm"]["index_flex1"])
+    c.rim_pinch_height_m = 0.0
+    landed = driven(laws()["approach"], 500, palm_z=0.3)
+    np.testing.assert_allclose(landed[:3], [-0.06, 0.0, 0.0365], atol=1e-12)
+    pinched = driven(laws()["pinch"], 100)
+    assert pinched[J["index_flex1"]] == pytest.approx(c.postures["pinch"]["index_flex1"])

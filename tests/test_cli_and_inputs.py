@@ -188,6 +188,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("controller: {tall_height_m: -0.12}\n", "controller.tall_height_m must be a number >= 0"),
     ("controller: {tall_finger_speed_rad_per_s: -1.5}\n",
      "controller.tall_finger_speed_rad_per_s must be a number >= 0"),
+    ("controller: {rim_pinch_height_m: -0.058}\n",
+     "controller.rim_pinch_height_m must be a number >= 0"),
     ("scene: {reach_depth_m: -0.05}\n", "scene.reach_depth_m must be a number >= 0"),
     ("controller: {firm_pinch_width_m: -0.045}\n",
      "controller.firm_pinch_width_m must be a number >= 0"),

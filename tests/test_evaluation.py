@@ -459,6 +459,7 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
             (0.2, [0.045, 0.0]) if name == "slow" else (0.125, [0.05, 0.0]))
         assert result["firm_pinch_width_m"] == (0.03 if name == "slow" else 0.045)
         assert result["tall_finger_speed_rad_per_s"] == 1.5  # the config's, both trained so
+        assert result["rim_pinch_height_m"] == 0.058  # so too
         assert result["reach_depth_m"] == (0.02 if name == "slow" else 0.03)
         assert _TimedPolicy.asked == times
     # The caller's config is left as it was.
@@ -498,10 +499,11 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     config.controller.tall_height_m = 0.0  # ... and brings a tall one where it brings any
     config.controller.tall_finger_speed_rad_per_s = 0.0  # ... and closes on it as on any
     config.controller.firm_pinch_width_m = 0.0  # ... and pinches a pen as anything
+    config.controller.rim_pinch_height_m = 0.0  # ... and lands on a ring as on anything
     config.scene.reach_depth_m = 0.0  # ... and reads the reach of the whole object
     readings, halves, centres, climbs, pinches, wides, presses, talls, firms, depths = \
         [], [], [], [], [], [], [], [], [], []
-    tall_speeds = []
+    tall_speeds, rims = [], []
     for text in (None, "framed", "before"):
         q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1.0)
         trained = load_config()
@@ -515,6 +517,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         trained.controller.tall_grasp_centre_m = [0.045, 0.0]
         trained.controller.tall_finger_speed_rad_per_s = 1.2
         trained.controller.firm_pinch_width_m = 0.04
+        trained.controller.rim_pinch_height_m = 0.055
         trained.scene.reach_depth_m = 0.05
         if text is not None:
             q.metadata["config_yaml"] = config_to_yaml(trained)
@@ -526,7 +529,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
                 and "turn_clearance_m" not in line and "low_pinch_depth_m" not in line
                 and "wide_close_width_m" not in line and "wide_press_m" not in line
                 and "tall_" not in line and "firm_pinch_width_m" not in line
-                and "reach_depth_m" not in line)
+                and "reach_depth_m" not in line and "rim_pinch_height_m" not in line)
         acting = config_for_policy(config, GreedyPolicy(q))
         readings.append(acting.scene.elongated_ratio)
         halves.append((acting.scene.elongated_half_turn, acting.scene.symmetric_half_turn))
@@ -539,6 +542,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
         tall_speeds.append(acting.controller.tall_finger_speed_rad_per_s)
         firms.append(acting.controller.firm_pinch_width_m)
         depths.append(acting.scene.reach_depth_m)
+        rims.append(acting.controller.rim_pinch_height_m)
     assert readings == [2.0, 0.0, 0.0]
     # Its turns climb, and it pinches a rod lying, as it was trained to, whatever the
     # evaluation's config says; a file from before the options did neither.
@@ -552,6 +556,7 @@ def test_a_policy_reads_an_objects_turn_and_lands_as_it_was_trained_to():
     assert tall_speeds == [0.0, 1.2, 0.0]  # ... and closes on it at the fingers' speed it was
     assert firms == [0.0, 0.04, 0.0]  # ... and pinches a thin upright firmly so
     assert depths == [0.0, 0.05, 0.0]  # ... and reads a bottle by its neck so
+    assert rims == [0.0, 0.055, 0.0]  # ... and pinches a ring's rim so
     # An elongated or symmetric object's turn read modulo a half turn, but by a file from
     # before the options.
     assert halves == [(True, True), (True, True), (False, False)]

@@ -496,6 +496,23 @@ def test_a_tall_can_closed_on_at_half_the_fingers_speed_is_held_through_the_push
     assert record["error"] is None and record["lift_success"], record
     assert record["shake_success"] is held, record
 
+@pytest.mark.parametrize("rim_pinch_height_m, held", [(0.058, True), (0.0, False)])
+def test_a_small_flat_ring_is_lifted_by_its_rim_and_held(write, rim_pinch_height_m, held):
+    # A ring 9.4 cm across, a tube 1.4 cm thick in 12 pieces, 80 g, no drake: tags (made for
+    # this, not the test set's), development draw 0. Landed on as any object it is pinched
+    # across its middle by the banana's rule and knocked away (0 of 10 development draws
+    # lifted); its rim brought under the pinch point, the thumb over its hole, and pinched
+    # there (`controller.rim_pinch_height_m`), it is lifted and held through the pushes.
+    from grasp.test_set import TestObject, sdf
+
+    config = load_config()
+    config.controller.rim_pinch_height_m = rim_pinch_height_m
+    ring = write("ring", sdf(TestObject("ring", "ring", (0.040, 0.007, 12), 0.08, False)))
+    record = rules_trial(config, make_grasp_diagram(config, resolve_object(ring)))
+    assert record["error"] is None
+    assert record["lift_success"] is held and record["shake_success"] is held, record
+
+
 # A zucchini as a user might write it: a capsule 3.6 cm across and 17.6 cm long lying along
 # the body's x, 150 g, no drake: tags (the shipped banana lies along its y).
 ZUCCHINI_SDF = """<?xml version="1.0"?>

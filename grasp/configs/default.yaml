@@ -27,6 +27,7 @@ controller:
   tall_grasp_centre_m: [0.05, 0.0]  # 1 cm nearer the thumb than grasp_centre_m
   tall_finger_speed_rad_per_s: 1.5  # ... and closed on with the fingers at half speed (README)
   firm_pinch_width_m: 0.045  # no wider than this at rest (a pen standing): pinched with pinch_firm
+  rim_pinch_height_m: 0.058  # a flat ring: its rim under the pinch point, the palm this far above it
   pinch_point_m: [0.0355, -0.037]  # where thumb and index meet in the pinch posture (x, y in P)
   grasp_centre_m: [0.06, 0.0]  # where the approach brings the object (x, y in P), under the fingers
   # Finger postures that the finger actions drive toward. A posture names only the joints it
@@ -167,6 +168,13 @@ learner:
     # palm held up 5 cm above its centre of mass (controller.low_pinch_depth_m), and pinched.
     - {where: "p_PO_z < 0.06 and abs(v_PO_z) < 0.01 and p_PO_x > 0.025 and p_PO_x < 0.045 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.08 and p_PO_x > 0.020 and p_PO_x < 0.050 and p_PO_y > -0.052 and p_PO_y < -0.022", prefer: pinch, by: 80.0}
+    # A flat ring (its top within 1.2 cm of its centre of mass, reaching 3 cm or more both
+    # ways) whose rim the approach has brought under the pinch point, its centre toward the
+    # wrist and the palm 5.8 cm above it (controller.rim_pinch_height_m), is pinched by its rim.
+    - {where: "p_PO_z < gap_PO_z + 0.012 and e_PO_x > 0.03 and e_PO_y > 0.03 and p_PO_z > 0.065 and p_PO_z < 0.076 and abs(v_PO_z) < 0.01 and p_PO_x > -0.035 and p_PO_x < 0.015 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    # Pinching, it keeps on while the ring, round and still held up off its centre (the palm
+    # 4 cm or more above it), is pushed along the palm (its centre moved 5 cm in 0.2 s).
+    - {where: "q_index_2 >= 0.2 and p_PO_z > 0.04 and p_PO_z < gap_PO_z + 0.03 and e_PO_x > 0.03 and e_PO_y > 0.03 and e_PO_x < e_PO_y + 0.01 and e_PO_y < e_PO_x + 0.01 and p_PO_x > -0.05 and p_PO_x < 0.04 and p_PO_y > -0.06 and p_PO_y < 0.02", prefer: pinch, by: 80.0}
   # Departures from the paper's learner, each an option (grasp/configs/paper.yaml turns them
   # all off), chosen by measurement: README, "What learning buys".
   episodes: 300
