@@ -172,9 +172,10 @@ learner:
     # ways) whose rim the approach has brought under the pinch point, its centre toward the
     # wrist and the palm 5.8 cm above it (controller.rim_pinch_height_m), is pinched by its rim.
     - {where: "p_PO_z < gap_PO_z + 0.012 and e_PO_x > 0.03 and e_PO_y > 0.03 and p_PO_z > 0.065 and p_PO_z < 0.076 and abs(v_PO_z) < 0.01 and p_PO_x > -0.035 and p_PO_x < 0.015 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
-    # Pinching, it keeps on while the ring, round and still held up off its centre (the palm
-    # 4 cm or more above it), is pushed along the palm (its centre moved 5 cm in 0.2 s).
-    - {where: "q_index_2 >= 0.2 and p_PO_z > 0.04 and p_PO_z < gap_PO_z + 0.03 and e_PO_x > 0.03 and e_PO_y > 0.03 and e_PO_x < e_PO_y + 0.01 and e_PO_y < e_PO_x + 0.01 and p_PO_x > -0.05 and p_PO_x < 0.04 and p_PO_y > -0.06 and p_PO_y < 0.02", prefer: pinch, by: 80.0}
+    # Pinching, it keeps on while the ring, round, thin and still hanging 6 cm or more under
+    # the palm's centre (no other grasp holds a thin object so far down), is pushed along the
+    # palm (its centre moved 5 cm in 0.2 s).
+    - {where: "q_index_2 >= 0.2 and p_PO_z > 0.06 and p_PO_z < gap_PO_z + 0.015 and e_PO_x > 0.03 and e_PO_y > 0.03 and e_PO_x < e_PO_y + 0.01 and e_PO_y < e_PO_x + 0.01 and p_PO_x > -0.05 and p_PO_x < 0.04 and p_PO_y > -0.06 and p_PO_y < 0.02", prefer: pinch, by: 80.0}
   # Departures from the paper's learner, each an option (grasp/configs/paper.yaml turns them
   # all off), chosen by measurement: README, "What learning buys".
   episodes: 300

@@ -10,6 +10,7 @@ controller:
   thumb: {kp: 3.0, damping_ratio: 1.0, ki_per_s: 0.0}
   pinch_point_m: [0.019, -0.0366]
   firm_pinch_width_m: 0.0  # its own pinch on every object, as measured (no pinch_firm)
+  rim_pinch_height_m: 0.0  # ... and a ring landed on as any object (the rim pinch's firm joints)
   postures:
     pinch:
       thumb_abd: 0.35
@@ -44,3 +45,6 @@ learner:
     - {where: "q_index_2 >= 0.2 and e_PO_x < 0.018 and e_PO_y < 0.018", prefer: pinch, by: 80.0}
     - {where: "p_PO_z < 0.06 and abs(v_PO_z) < 0.01 and p_PO_x > 0.009 and p_PO_x < 0.029 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
     - {where: "q_index_2 >= 0.2 and p_PO_z < 0.08 and p_PO_x > 0.004 and p_PO_x < 0.034 and p_PO_y > -0.052 and p_PO_y < -0.022", prefer: pinch, by: 80.0}
+    # The rim pinch's rules, as shipped (the rim pinch itself is off here).
+    - {where: "p_PO_z < gap_PO_z + 0.012 and e_PO_x > 0.03 and e_PO_y > 0.03 and p_PO_z > 0.065 and p_PO_z < 0.076 and abs(v_PO_z) < 0.01 and p_PO_x > -0.035 and p_PO_x < 0.015 and p_PO_y > -0.047 and p_PO_y < -0.027 and abs(v_PO_x) < 0.03 and abs(v_PO_y) < 0.03", prefer: pinch, by: 50.0}
+    - {where: "q_index_2 >= 0.2 and p_PO_z > 0.06 and p_PO_z < gap_PO_z + 0.015 and e_PO_x > 0.03 and e_PO_y > 0.03 and e_PO_x < e_PO_y + 0.01 and e_PO_y < e_PO_x + 0.01 and p_PO_x > -0.05 and p_PO_x < 0.04 and p_PO_y > -0.06 and p_PO_y < 0.02", prefer: pinch, by: 80.0}
