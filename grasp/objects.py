@@ -578,8 +578,8 @@ def flat_ring_radius(R_WB, hull_points_B, p_BoBcm_B) -> float:
         except QhullError:  # flat seen from above: its points stand for it
             corners, edges = xy, []
         else:
-            if (hull.equations[:, :2] @ np.zeros(2) + hull.equations[:, 2] <= 0).all():
-                return 0.0  # it covers the centre: a disc, a plate, a mesh ring's hull
+            if (hull.equations[:, 2] <= 0).all():  # the centre, at the origin, inside it:
+                return 0.0  # a disc, a plate, a mesh ring's hull
             corners = xy[hull.vertices]
             edges = zip(corners, np.roll(corners, -1, axis=0))
         inner = min(inner, min([_distance_to_segment(a, b) for a, b in edges] or
