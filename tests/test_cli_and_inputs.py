@@ -251,7 +251,11 @@ def test_a_finger_action_without_its_posture_is_named():
     with pytest.raises(ConfigError, match="controller.firm_pinch_width_m is 0.045, but "
                                           "controller.postures has no posture 'pinch_firm'"):
         validate(config)
-    config.controller.firm_pinch_width_m = 0.0  # never pinched firmly: none needed
+    config.controller.firm_pinch_width_m = 0.0  # never pinched firmly: but a ring's rim is
+    with pytest.raises(ConfigError, match="controller.rim_pinch_height_m is 0.058, but "
+                                          "controller.postures has no posture 'pinch_firm'"):
+        validate(config)
+    config.controller.rim_pinch_height_m = 0.0  # ... nor a ring's rim: none needed
     validate(config)
 
 
