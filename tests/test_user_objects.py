@@ -265,6 +265,18 @@ def rules_trial(config, grasp, trace=None):
                      judge_settings=JudgeSettings(standard_push_time_s=0.0), trace=trace)
 
 
+def made_object_trial(write, made, **controller):
+    """`rules_trial` on an object made for the test (a `grasp.test_set.TestObject`, written
+    as a user's SDF file), the controller's options set as given."""
+    from grasp.test_set import sdf
+
+    config = load_config()
+    for name, value in controller.items():
+        setattr(config.controller, name, value)
+    path = write(made.name, sdf(made))
+    return rules_trial(config, make_grasp_diagram(config, resolve_object(path)))
+
+
 def test_the_rules_pinch_a_narrow_upright_under_the_pinch_point_and_it_is_lifted():
     # The 2.4 cm cylinder, 15 cm tall: under the grasp centre the closing fingers pushed its
     # top over toward the wrist (rules and scripted grasp, 0 of 10 development trials lifted);
@@ -450,12 +462,10 @@ def test_a_wide_ball_pressed_under_the_palm_is_held_through_the_pushes(write, wi
     # it out of the fingers' and the thumb's grip (as traced on the test set's large ball: held
     # at its equator, the palm touching nothing); landed on 1.1 cm lower
     # (`controller.wide_press_m`), the palm presses its top and it is held through them.
-    from grasp.test_set import TestObject, sdf
+    from grasp.test_set import TestObject
 
-    config = load_config()
-    config.controller.wide_press_m = wide_press_m
-    ball = write("ball", sdf(TestObject("ball", "sphere", (0.052,), 0.35, False)))
-    record = rules_trial(config, make_grasp_diagram(config, resolve_object(ball)))
+    record = made_object_trial(write, TestObject("ball", "sphere", (0.052,), 0.35, False),
+                               wide_press_m=wide_press_m)
     assert record["error"] is None and record["lift_success"], record
     assert record["shake_success"] is held, record
 
@@ -468,15 +478,12 @@ def test_a_tall_can_is_held_once_brought_nearer_the_thumb(write, tall_height_m, 
     # out as the lift begins. Brought 1 cm nearer the thumb
     # (`controller.tall_grasp_centre_m`, the can being taller than `tall_height_m`), it is
     # lifted and held through the pushes.
-    from grasp.test_set import TestObject, sdf
+    from grasp.test_set import TestObject
 
-    config = load_config()
-    config.controller.tall_height_m = tall_height_m
-    can = write("tall", sdf(TestObject("tall", "cylinder", (0.034, 0.17), 0.45, True)))
-    record = rules_trial(config, make_grasp_diagram(config, resolve_object(can)))
+    record = made_object_trial(write, TestObject("tall", "cylinder", (0.034, 0.17), 0.45, True),
+                               tall_height_m=tall_height_m)
     assert record["error"] is None
     assert record["lift_success"] is held and record["shake_success"] is held, record
-
 
 
 @pytest.mark.parametrize("finger_speed, held", [(1.5, True), (0.0, False)])
@@ -486,15 +493,14 @@ def test_a_tall_can_closed_on_at_half_the_fingers_speed_is_held_through_the_push
     # development draw 0. The thumb, faster than the fingers, hooks the near rim first; with
     # the fingers at their own speed (0: 3 rad/s) the can is lifted and turns in the grip in
     # the pushes; at half that (`controller.tall_finger_speed_rad_per_s`) it is held.
-    from grasp.test_set import TestObject, sdf
+    from grasp.test_set import TestObject
 
-    config = load_config()
-    config.controller.tall_finger_speed_rad_per_s = finger_speed
-    can = write("tall", sdf(TestObject("tall", "cylinder", (0.034, 0.16), 0.50, True,
-                                       centred=False)))
-    record = rules_trial(config, make_grasp_diagram(config, resolve_object(can)))
+    record = made_object_trial(write, TestObject("tall", "cylinder", (0.034, 0.16), 0.50, True,
+                                                 centred=False),
+                               tall_finger_speed_rad_per_s=finger_speed)
     assert record["error"] is None and record["lift_success"], record
     assert record["shake_success"] is held, record
+
 
 @pytest.mark.parametrize("rim_pinch_height_m, held", [(0.058, True), (0.0, False)])
 def test_a_small_flat_ring_is_lifted_by_its_rim_and_held(write, rim_pinch_height_m, held):
@@ -503,12 +509,10 @@ def test_a_small_flat_ring_is_lifted_by_its_rim_and_held(write, rim_pinch_height
     # across its middle by the banana's rule and knocked away (0 of 10 development draws
     # lifted); its rim brought under the pinch point, the thumb over its hole, and pinched
     # there (`controller.rim_pinch_height_m`), it is lifted and held through the pushes.
-    from grasp.test_set import TestObject, sdf
+    from grasp.test_set import TestObject
 
-    config = load_config()
-    config.controller.rim_pinch_height_m = rim_pinch_height_m
-    ring = write("ring", sdf(TestObject("ring", "ring", (0.040, 0.007, 12), 0.08, False)))
-    record = rules_trial(config, make_grasp_diagram(config, resolve_object(ring)))
+    record = made_object_trial(write, TestObject("ring", "ring", (0.040, 0.007, 12), 0.08, False),
+                               rim_pinch_height_m=rim_pinch_height_m)
     assert record["error"] is None
     assert record["lift_success"] is held and record["shake_success"] is held, record
 
