@@ -142,9 +142,10 @@ class ControllerConfig:
     firm_pinch_width_m: float = 0.0  # default.yaml: 0.045, with its posture
     # A flat ring (objects.flat_ring_radius: a bangle lying) is brought with its rim under the
     # pinch point, the thumb over its hole, the palm's face this far above its centre of mass,
-    # and pinched there with the firm pinch's joints, thumb inside and index outside. Wrapped
-    # or pinched across its middle, a ring 9.4 cm across was never lifted: the closing
-    # fingers meet the table (0: a ring is approached as any object; README, "The test set").
+    # and pinched there with the firm pinch's joints, thumb inside and index outside. Landed
+    # on as any object, a ring 9.4 cm across was pinched across its middle and knocked away
+    # (lifted in 1 of 20 development draws; 0: a ring is approached as any object; README,
+    # "The test set").
     rim_pinch_height_m: float = 0.0  # default.yaml: 0.058
     # Finger postures (joint name -> angle in rad) that the finger actions drive toward.
     postures: dict[str, dict[str, float]] = field(default_factory=dict)
