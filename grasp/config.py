@@ -56,6 +56,10 @@ class GainsConfig:
     kp: float = 1.0
     damping_ratio: float = 1.0
     ki_per_s: float = 0.0  # integral gain as a multiple of kp: I term = kp * ki_per_s * ∫e dt
+    # The most each servo of the group pushes with (N or N·m); 0: the hand model's own
+    # (models/hand.sdf: 1.5 N·m a digit joint). A closed grip presses at it, so it sets how
+    # hard a grasp squeezes and how deep point contact sinks (README, "How hard it grips").
+    effort_limit: float = 0.0
 
 
 @dataclass
@@ -475,6 +479,10 @@ def validate(config: GraspConfig) -> GraspConfig:
         _check_positive(f"controller.{group}.damping_ratio", gains.damping_ratio)
         if gains.ki_per_s < 0:
             raise ConfigError(f"controller.{group}.ki_per_s must be >= 0, got {gains.ki_per_s}")
+        if not (isinstance(gains.effort_limit, (int, float)) and math.isfinite(gains.effort_limit)
+                and gains.effort_limit >= 0):
+            raise ConfigError(f"controller.{group}.effort_limit must be a finite number >= 0 "
+                              f"(0: the hand model's own), got {gains.effort_limit!r}")
     for name in ("palm_speed_m_per_s", "wrist_speed_rad_per_s", "finger_speed_rad_per_s",
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m",
                  "approach_speed_m_per_s"):

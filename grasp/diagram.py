@@ -381,7 +381,8 @@ def _export_ports(builder, scene: Scene, commander, signals: _Signals, learner):
 
 
 def _set_gains(plant, config: GraspConfig, joints, actuators):
-    """kp from config; kd = 2 ζ sqrt(kp M) with M the joint's effective inertia at the start."""
+    """kp from config; kd = 2 ζ sqrt(kp M) with M the joint's effective inertia at the start;
+    the effort limit from config where it gives one."""
     context = plant.CreateDefaultContext()
     mass_matrix = plant.CalcMassMatrix(context)
     c = config.controller
@@ -397,3 +398,5 @@ def _set_gains(plant, config: GraspConfig, joints, actuators):
         m = mass_matrix[joint.velocity_start(), joint.velocity_start()]
         kd = 2.0 * gains.damping_ratio * np.sqrt(gains.kp * m)
         actuator.set_controller_gains(PdControllerGains(p=gains.kp, d=kd))
+        if gains.effort_limit > 0:
+            actuator.set_effort_limit(gains.effort_limit)

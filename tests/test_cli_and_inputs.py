@@ -144,6 +144,8 @@ def test_bad_names_on_the_command_line(capsys, tmp_path, args, message):
     ("plant: {time_step: 0}\n", "plant.time_step must be a positive number"),
     ("controller: {palm_speed_m_per_s: fast}\n", "controller.palm_speed_m_per_s: could not"),
     ("controller: {unknown_gain: 1}\n", "unknown_gain"),
+    ("controller: {finger: {kp: 3.0, effort_limit: -0.5}}\n",
+     "controller.finger.effort_limit must be a finite number >= 0"),
     ("scene: [1, 2\n", "config.yaml"),
     ("scene: {start_posture: fist}\n", "scene.start_posture 'fist'"),
     ("controller: {postures: {close: {thumb_wiggle: 1.0}}}\n", "unknown finger joint"),

@@ -109,6 +109,32 @@ def test_the_soft_grip_changes_only_the_digit_gains_and_squeezes_less():
     assert pressing[1] > 1.5 * pressing[0]  # measured: 44.7 N against 10.2 N (26.0 N evenly)
 
 
+def test_light_fingers_push_at_half_the_limit_and_squeeze_the_box_less_deep():
+    from grasp import hand
+    from grasp.config import CONFIG_DIR
+
+    light = CONFIG_DIR / "light_fingers.yaml"
+    limits = {}
+    for path in (None, light):
+        plant = make_grasp_diagram(load_config(path)).plant
+        limits[path] = {name: plant.GetJointActuatorByName(name).effort_limit()
+                        for name in hand.HAND_JOINTS}
+    for name in hand.HAND_JOINTS:
+        finger = name in hand.DIGIT_JOINTS and not name.startswith("thumb")
+        assert limits[light][name] == (0.75 if finger else limits[None][name]), name
+    assert limits[None]["index_flex3"] == 1.5 and limits[None]["palm_z"] == 60.0  # the model's
+    # The scripted box grasp, held (yaw 0): the fingers press with less than half the force
+    # and the deepest contact is shallower (measured: 323 N against 133 N, 4.3 mm against
+    # 2.3 mm), and the box is still held.
+    shipped, lighter = (held_grasp_summary(scripted_grasp("box", config_path=p))
+                        for p in (None, light))
+    fingers = ("index", "middle", "ring", "little")
+    assert lighter["held"]
+    assert sum(lighter["pressing_N"][f] for f in fingers) < \
+        0.5 * sum(shipped["pressing_N"][f] for f in fingers)
+    assert lighter["max_object_depth_m"] < 0.7 * shipped["max_object_depth_m"]
+
+
 @pytest.mark.parametrize("config_name", [None, "even_thumb.yaml", "soft_grip.yaml"])
 def test_the_thumb_servos_take_the_thumb_gains_and_the_fingers_theirs(config_name):
     from grasp import hand
