@@ -58,7 +58,7 @@ class GainsConfig:
     ki_per_s: float = 0.0  # integral gain as a multiple of kp: I term = kp * ki_per_s * ∫e dt
     # The most each servo of the group pushes with (N or N·m); 0: the hand model's own
     # (models/hand.sdf: 1.5 N·m a digit joint). A closed grip presses at it, so it sets how
-    # hard a grasp squeezes and how deep point contact sinks (README, "How hard it grips").
+    # hard a grasp squeezes and how deep point contact sinks (README, "How deep it sinks").
     effort_limit: float = 0.0
 
 
