@@ -442,6 +442,13 @@ def _check_positive(name, value):
         raise ConfigError(f"{name} must be a positive number, got {value!r}")
 
 
+def _check_off_or_positive(name, value, zero_means):
+    """A value that 0 turns off (`zero_means` says what 0 does) and is otherwise positive."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ConfigError(f"{name} must be a finite number >= 0 (0: {zero_means}), got "
+                          f"{value!r}")
+
+
 def _first_nan(value, name):
     """The dotted name of the first NaN in a config tree (dataclasses, lists, dicts), or None."""
     if isinstance(value, float):
@@ -479,10 +486,8 @@ def validate(config: GraspConfig) -> GraspConfig:
         _check_positive(f"controller.{group}.damping_ratio", gains.damping_ratio)
         if gains.ki_per_s < 0:
             raise ConfigError(f"controller.{group}.ki_per_s must be >= 0, got {gains.ki_per_s}")
-        if not (isinstance(gains.effort_limit, (int, float)) and math.isfinite(gains.effort_limit)
-                and gains.effort_limit >= 0):
-            raise ConfigError(f"controller.{group}.effort_limit must be a finite number >= 0 "
-                              f"(0: the hand model's own), got {gains.effort_limit!r}")
+        _check_off_or_positive(f"controller.{group}.effort_limit", gains.effort_limit,
+                               "the hand model's own")
     for name in ("palm_speed_m_per_s", "wrist_speed_rad_per_s", "finger_speed_rad_per_s",
                  "thumb_speed_rad_per_s", "approach_align_tolerance_m",
                  "approach_speed_m_per_s"):
@@ -642,9 +647,8 @@ def _validate_evaluation(e: EvaluationConfig):
             raise ConfigError(f"evaluation.{name} must be >= 0, got {getattr(e, name)}")
     for name in ("episode_time_s", "moving_start_distance_m"):
         _check_positive(f"evaluation.{name}", getattr(e, name))
-    if not (math.isfinite(e.standard_shake_time_s) and e.standard_shake_time_s >= 0):
-        raise ConfigError("evaluation.standard_shake_time_s must be a finite number >= 0 (0: "
-                          f"no standard test), got {e.standard_shake_time_s}")
+    _check_off_or_positive("evaluation.standard_shake_time_s", e.standard_shake_time_s,
+                           "no standard test")
     for name, top in (("mass_scale", math.inf), ("friction", 2.0),
                       ("moving_speed_m_per_s", math.inf)):
         pair = getattr(e, name)
