@@ -17,11 +17,11 @@ MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
 DENSITY_KG_PER_M3 = 1100.0  # soft tissue and bone, roughly water
 # Point contact. Drake combines two bodies' stiffnesses in series (k1 k2 / (k1 + k2)), so
-# 50,000 N/m on each side is 25,000 N/m in a hand-object contact: held fingertips stay within
-# about 1 mm of the surface, where 2,000 N/m let them sink 5 mm. The table is stiffer still
-# (a wooden top), so that fingertips closing against it stay within 1.5 mm.
-HAND_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=1.0)
-OBJECT_CONTACT = dict(stiffness_N_per_m=5.0e4, dissipation_s_per_m=20.0, mu=0.8)
+# 100,000 N/m on each side is 50,000 N/m in a hand-object contact: a closed grip, which
+# presses each digit's servos at their limit, sinks about half as deep as at 50,000 N/m a side
+# and holds as often (README, "How deep it sinks"). The table (a wooden top) is as stiff.
+HAND_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=1.0)
+OBJECT_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=0.8)
 TABLE_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=0.5)
 # Compliant hydroelastic (hand_hydroelastic.sdf): each capsule and the palm a soft volume
 # whose pressure grows with depth, against rigid objects, so that a contact is a patch with

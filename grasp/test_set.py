@@ -43,7 +43,7 @@ TEST_OBJECTS = (
 
 CONTACT = """
         <drake:proximity_properties>
-          <drake:point_contact_stiffness>40000</drake:point_contact_stiffness>
+          <drake:point_contact_stiffness>80000</drake:point_contact_stiffness>
           <drake:hunt_crossley_dissipation>20</drake:hunt_crossley_dissipation>
           <drake:mu_dynamic>0.7</drake:mu_dynamic>
           <drake:mu_static>0.7</drake:mu_static>

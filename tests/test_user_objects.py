@@ -136,7 +136,7 @@ def test_contact_defaults_for_a_model_that_names_none_and_its_own_kept(write, ca
     # The command line says so once.
     assert main(["simulate", "--object", plain, "--actions", "hold:0.01"]) == 0
     out = capsys.readouterr().out
-    assert out.count("no drake: contact properties") == 1 and "50000 N/m" in out
+    assert out.count("no drake: contact properties") == 1 and "100000 N/m" in out
     assert main(["simulate", "--object", own, "--actions", "hold:0.01"]) == 0
     assert "no drake: contact properties" not in capsys.readouterr().out
 
@@ -198,9 +198,9 @@ def test_a_mesh_object_is_grasped_and_lifted():
     summary = held_grasp_summary(run_sequence(grasp, parse_action_sequence(SCRIPTED_GRASP)))
     assert summary["clearance_m"] >= 0.05 and summary["slip_m"] < 0.01
     assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
-    # The hull holds the capsules out: under the firm grip they sink 3.9 mm (measured; 3.0
-    # with the even thumb), far from the 8.5 mm of a capsule's radius.
-    assert summary["max_object_depth_m"] <= 0.0045
+    # The hull holds the capsules out: under the firm grip they sink 1.7 mm (measured; 3.9
+    # at 50,000 N/m a side), far from the 8.5 mm of a capsule's radius.
+    assert summary["max_object_depth_m"] <= 0.0025
 
 
 def test_eval_objects_writes_a_json_per_object_and_refuses_to_overwrite(tmp_path):
@@ -374,13 +374,14 @@ def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
     # The test set's bottle, development draw 0. Read by its neck (what lies within 3 cm of
     # its top, `scene.reach_depth_m`: its 6 cm neck alone) it is narrow: brought under the
     # pinch point and pinched there firmly, and lifted. Read whole (its body 7 cm across) it
-    # is wrapped, the fingertips strike its shoulder, and it is knocked over untouched.
+    # is wrapped, the fingertips strike its shoulder, and it is knocked over: two segments
+    # end on it with no force closure (at 50,000 N/m a side none did).
     config = load_config()
     config.scene.reach_depth_m = reach_depth_m
     grasp = make_grasp_diagram(config, resolve_object("bottle"))
     record = rules_trial(config, grasp)
     assert record["error"] is None and record["lift_success"] is lifted, record
-    assert (record["segments_in_contact"] > 0) is lifted
+    assert (record["epsilon_at_end"] > 0) is lifted
 
 
 @pytest.mark.parametrize("reach_depth_m, lifted", [(0.03, True), (0.053, False)])
