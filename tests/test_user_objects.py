@@ -374,8 +374,8 @@ def test_a_bottle_is_lifted_by_its_neck(reach_depth_m, lifted):
     # The test set's bottle, development draw 0. Read by its neck (what lies within 3 cm of
     # its top, `scene.reach_depth_m`: its 6 cm neck alone) it is narrow: brought under the
     # pinch point and pinched there firmly, and lifted. Read whole (its body 7 cm across) it
-    # is wrapped, the fingertips strike its shoulder, and it is knocked over: two segments
-    # end on it with no force closure (at 50,000 N/m a side none did).
+    # is wrapped and the fingertips strike its shoulder: two segments end on it with no force
+    # closure (at 50,000 N/m a side it was knocked over untouched).
     config = load_config()
     config.scene.reach_depth_m = reach_depth_m
     grasp = make_grasp_diagram(config, resolve_object("bottle"))
