@@ -41,13 +41,9 @@ TEST_OBJECTS = (
     TestObject("hex_prism", "hex_prism", (0.035, 0.08), 0.20, True, centred=False),
 )
 
-CONTACT = """
-        <drake:proximity_properties>
-          <drake:point_contact_stiffness>80000</drake:point_contact_stiffness>
-          <drake:hunt_crossley_dissipation>20</drake:hunt_crossley_dissipation>
-          <drake:mu_dynamic>0.7</drake:mu_dynamic>
-          <drake:mu_static>0.7</drake:mu_static>
-        </drake:proximity_properties>"""
+# The contact of the objects that carry `drake:` tags: their own, other than the defaults a
+# user's untagged object gets (grasp.model_generator.OBJECT_CONTACT).
+TAGGED_CONTACT = dict(stiffness_N_per_m=8.0e4, dissipation_s_per_m=20.0, mu=0.7)
 
 
 def _f(*values):
@@ -134,13 +130,16 @@ def _collisions(o: TestObject, base_z: float) -> list:
 
 
 def sdf(o: TestObject) -> str:
+    # Imported here: grasp.model_generator imports this module as it loads.
+    from grasp.model_generator import _contact_props
+
     com_height, (ixx, iyy, izz) = _inertia(o)
     height = _height(o)
     # A centred frame sits at half the height: the base is below it.
     base_z = -height / 2 if o.centred else 0.0
     shapes = []
     for name, pose, geometry in _collisions(o, base_z):
-        contact = CONTACT if o.drake_tags else ""
+        contact = "\n" + _contact_props(**TAGGED_CONTACT).rstrip() if o.drake_tags else ""
         shapes.append(f"""      <collision name="{name}">
         <pose>{_f(*pose)}</pose>
         <geometry>{geometry}</geometry>{contact}
