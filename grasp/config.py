@@ -175,8 +175,9 @@ class SceneConfig:
     # The arm that carries the hand is not modelled; it holds the hand's own weight.
     hand_gravity: bool = False
     # The hand's contact geometry: "point" (models/hand.sdf: a capsule per phalanx, a box
-    # palm) or "pads" (models/hand_pads.sdf: the same with small pad spheres on the palmar
-    # side, several contact points per segment) or "hydroelastic" (models/hand_hydroelastic.sdf:
+    # palm with a 5 x 5 grid of pad spheres on its face) or "pads" (models/hand_pads.sdf: the
+    # same with pad spheres on each phalanx's palmar side too, several contact points per
+    # segment) or "hydroelastic" (models/hand_hydroelastic.sdf:
     # the same capsules and palm as compliant hydroelastic volumes against rigid-hydroelastic
     # objects; the plant runs hydroelastic_with_fallback, the table stays on point contact).
     hand_contact: str = "point"

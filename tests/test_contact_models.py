@@ -147,6 +147,33 @@ def test_quality_reads_every_pad_contact():
     assert grasp.diagram.GetOutputPort("contact_flags").Eval(context).sum() == len(per_segment)
 
 
+def test_the_palm_rests_on_a_flat_top_at_several_points_each_pressing_by_its_depth():
+    # The palm's box alone meets a flat face at one point, which jumped from edge to edge: a
+    # rod pressed flat against it rocked at 2-7 rad/s, read as separating, and the palm sank
+    # 7.6 mm into it at 10 N. Its face's pads (every point-contact hand) rest on a flat top at
+    # several points, still, each pressing by its depth times the pair's stiffness.
+    from grasp.model_generator import HAND_CONTACT, PALM_PAD_XY_M
+    from grasp.test_set import TAGGED_CONTACT
+
+    grasp, simulator = run_on_diagram("approach:1.5,lower:0.6,hold:0.5", object="tin")
+    palm = grasp.plant.GetBodyByName("palm", grasp.hand_instance)
+    inspector = grasp.scene_graph.model_inspector()
+    spheres = [g for g in grasp.plant.GetCollisionGeometriesForBody(palm)
+               if inspector.GetShape(g).__class__.__name__ == "Sphere"]
+    assert len(spheres) == len(PALM_PAD_XY_M) ** 2
+    context = simulator.get_context()
+    on_top = [c for c in GraspProbe(grasp).contacts(context)
+              if c.other == "tin" and c.segment == "palm"]
+    assert len(on_top) >= 4
+    pair = 1.0 / (1.0 / HAND_CONTACT["stiffness_N_per_m"]
+                  + 1.0 / TAGGED_CONTACT["stiffness_N_per_m"])  # the tin carries tags
+    for c in on_top:
+        assert float(c.f_W @ c.nhat_W) == pytest.approx(pair * c.depth_m, rel=0.25)
+    plant_context = grasp.plant.GetMyContextFromRoot(context)
+    spin = grasp.plant.EvalBodySpatialVelocityInWorld(plant_context, grasp.object_body)
+    assert np.linalg.norm(spin.rotational()) < 0.05  # rad/s
+
+
 def test_an_unknown_hand_contact_model_is_named():
     config = load_config()
     config.scene.hand_contact = "hydro"

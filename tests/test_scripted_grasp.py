@@ -33,9 +33,9 @@ def test_scripted_grasp_lifts_and_holds(name, yaw):
     assert "thumb" in summary["digits"] and len(summary["digits"]) >= 2
     # The firm grip presses each digit's servos at their limit: the box at yaw 0 is squeezed
     # across by the index's and the little finger's tips, about 110 N each, and at the hand's
-    # and the object's 100,000 N/m in series (50,000 N/m) point contact sinks 2.4 mm there
+    # and the object's 100,000 N/m in series (50,000 N/m) point contact sinks 2.3 mm there
     # (4.3 mm at 50,000 N/m a side); the other cases 1.8 mm at most.
-    assert summary["max_object_depth_m"] <= 0.0026  # measured: 2.4 mm on the box at yaw 0
+    assert summary["max_object_depth_m"] <= 0.0026  # measured: 2.3 mm on the box at yaw 0
     assert summary["max_table_depth_m"] <= 0.002
     # The thumb and another digit press on it through the hold.
     pressing = summary["pressing_N"]
@@ -123,8 +123,8 @@ def test_light_fingers_push_at_half_the_limit_and_squeeze_the_box_less_deep():
         assert limits[light][name] == (0.75 if finger else limits[None][name]), name
     assert limits[None]["index_flex3"] == 1.5 and limits[None]["palm_z"] == 60.0  # the model's
     # The scripted box grasp, held (yaw 0): the fingers press with less than half the force
-    # and the deepest contact is shallower (measured: 311 N against 133 N, 2.4 mm against
-    # 1.2 mm), and the box is still held.
+    # and the deepest contact is shallower (measured: 310 N against 131 N, 2.3 mm against
+    # 1.1 mm), and the box is still held.
     shipped, lighter = (held_grasp_summary(scripted_grasp("box", config_path=p))
                         for p in (None, light))
     fingers = ("index", "middle", "ring", "little")
