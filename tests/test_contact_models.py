@@ -152,6 +152,8 @@ def test_the_palm_rests_on_a_flat_top_at_several_points_each_pressing_by_its_dep
     # rod pressed flat against it rocked at 2-7 rad/s, read as separating, and the palm sank
     # 7.6 mm into it at 10 N. Its face's pads (every point-contact hand) rest on a flat top at
     # several points, still, each pressing by its depth times the pair's stiffness.
+    from pydrake.geometry import Sphere
+
     from grasp.model_generator import HAND_CONTACT, PALM_PAD_XY_M
     from grasp.test_set import TAGGED_CONTACT
 
@@ -159,7 +161,7 @@ def test_the_palm_rests_on_a_flat_top_at_several_points_each_pressing_by_its_dep
     palm = grasp.plant.GetBodyByName("palm", grasp.hand_instance)
     inspector = grasp.scene_graph.model_inspector()
     spheres = [g for g in grasp.plant.GetCollisionGeometriesForBody(palm)
-               if inspector.GetShape(g).__class__.__name__ == "Sphere"]
+               if isinstance(inspector.GetShape(g), Sphere)]
     assert len(spheres) == len(PALM_PAD_XY_M) ** 2
     context = simulator.get_context()
     on_top = [c for c in GraspProbe(grasp).contacts(context)
