@@ -491,9 +491,10 @@ def test_a_tall_can_is_held_once_brought_nearer_the_thumb(write, tall_height_m, 
 def test_a_tall_can_closed_on_at_half_the_fingers_speed_is_lifted(finger_speed, lifted):
     # The test set's tall can (6 cm across, 22 cm tall, 450 g), development draw 0. The thumb,
     # faster than the fingers, hooks the near rim first; with the fingers at their own speed
-    # (0: 3 rad/s) the can slips out as the lift begins; at half that
-    # (`controller.tall_finger_speed_rad_per_s`) it is lifted. (Over the first 10 development
-    # draws, the rules: lift 90% against 60%, shake 50% against 40%.)
+    # (0: 3 rad/s) it is not held after the lift; at half that
+    # (`controller.tall_finger_speed_rad_per_s`) it is lifted (and slides in the pushes on this
+    # draw). Over the first 10 development draws, the rules: lift 90% against 60%, shake 50%
+    # against 40%.
     config = load_config()
     config.controller.tall_finger_speed_rad_per_s = finger_speed
     record = rules_trial(config, make_grasp_diagram(config, resolve_object("tall_can")))
