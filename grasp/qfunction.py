@@ -29,6 +29,11 @@ class PolicyFileError(ValueError):
     """A saved Q-function that cannot be loaded: missing, truncated, or of another kind."""
 
 
+def _read_only(view):
+    view.flags.writeable = False
+    return view
+
+
 def _widened(bound):
     """A search bound a little wider than `bound`, so that rounding in the k-d tree's own
     distances never drops a state that the exact test against `bound` keeps."""
@@ -84,6 +89,12 @@ class QFunction:
         self._visits = np.zeros((0, a), dtype=np.int64)
         self._bonus = np.zeros((0, a))  # what strategy rules added to each value
         self._squared_norms = np.zeros(0)
+        # What the advantages read (`_kernel_values`) takes of each stored state, kept with
+        # its values (`_refresh`): the best learned value of the actions tried there (0 where
+        # none was), whether one was, and each action's learned value less that best.
+        self._best = np.zeros(0)
+        self._some = np.zeros(0, dtype=bool)
+        self._advantage = np.zeros((0, a))
         self.rules = []
         self._size = 0
         self._tree = None
@@ -93,25 +104,28 @@ class QFunction:
     def __len__(self):
         return self._size
 
+    # The arrays are read-only views: values change through `add`, `assign`, `update` and
+    # `inject`, which keep what the reads derive from them in step.
     @property
     def states(self):
-        return self._states[:self._size]
+        return _read_only(self._states[:self._size])
 
     @property
     def values(self):
-        return self._values[:self._size]
+        return _read_only(self._values[:self._size])
 
     @property
     def visits(self):
-        return self._visits[:self._size]
+        return _read_only(self._visits[:self._size])
 
     @property
     def bonus(self):
-        return self._bonus[:self._size]
+        return _read_only(self._bonus[:self._size])
 
     def _grow(self):
         capacity = max(64, 2 * len(self._states))
-        for name in ("_scaled", "_states", "_values", "_visits", "_bonus", "_squared_norms"):
+        for name in ("_scaled", "_states", "_values", "_visits", "_bonus", "_squared_norms",
+                     "_best", "_some", "_advantage"):
             old = getattr(self, name)
             new = np.zeros((capacity,) + old.shape[1:], dtype=old.dtype)
             new[:len(old)] = old
@@ -207,24 +221,21 @@ class QFunction:
         if not len(indices):  # no stored state within reach: what an empty average gives
             return np.full(len(self.action_names), self.initial_value), \
                 np.zeros(len(self.action_names))
-        kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)[:, None]
-        visits = self._visits.take(indices, axis=0)
-        weights = kernel * visits
+        kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)
+        weights = kernel[:, None] * self._visits.take(indices, axis=0)
         total = np.add.reduce(weights, axis=0)
-        learned = self._values.take(indices, axis=0)
-        learned -= self._bonus.take(indices, axis=0)
         tried = total > 0
         if self.kernel_read == "advantages":
-            best = np.where(visits > 0, learned, -np.inf).max(axis=1)
-            some = np.isfinite(best)  # a neighbour where something was tried
+            some = self._some.take(indices)  # the neighbours where something was tried
             if not some.any():
                 return np.full(len(self.action_names), self.initial_value), total
-            best = np.where(some, best, 0.0)
-            value = (kernel[:, 0] @ best) / kernel[some, 0].sum()
-            learned -= best[:, None]
+            value = (kernel @ self._best.take(indices)) / kernel[some].sum()
+            learned = self._advantage.take(indices, axis=0)
             learned *= weights
             read = value + np.add.reduce(learned, axis=0) / np.where(tried, total, 1.0)
             return np.where(tried, read, self.initial_value), total
+        learned = self._values.take(indices, axis=0)
+        learned -= self._bonus.take(indices, axis=0)
         learned *= weights
         if tried.all():
             return np.add.reduce(learned, axis=0) / total, total
@@ -252,6 +263,7 @@ class QFunction:
         self._size += 1
         for rule in self.rules:
             self._apply(rule, i)
+        self._refresh(i)
         if self._size - self._tree_size >= self.rebuild_every:
             self._rebuild()
         return i
@@ -278,7 +290,9 @@ class QFunction:
         """Applies a strategy rule (grasp.strategy.Rule) to the stored states where it holds,
         and to every state stored later; returns how many stored states it changed."""
         self.rules.append(rule)
-        return sum(self._apply(rule, i) for i in range(self._size))
+        changed = [i for i in range(self._size) if self._apply(rule, i)]
+        self._refresh(changed)
+        return len(changed)
 
     def _apply(self, rule, i) -> bool:
         if not rule.holds(self._states[i]):
@@ -286,6 +300,20 @@ class QFunction:
         self._values[i, rule.action] += rule.amount
         self._bonus[i, rule.action] += rule.amount
         return True
+
+    def _refresh(self, rows):
+        """Recomputes what the advantages read takes of stored states `rows` (an index or a
+        list) from their values, rule amounts and tries, as the read once computed it at
+        every look-up."""
+        rows = np.atleast_1d(np.asarray(rows, dtype=np.intp))
+        if not len(rows):
+            return
+        learned = self._values[rows] - self._bonus[rows]
+        best = np.where(self._visits[rows] > 0, learned, -np.inf).max(axis=1)
+        some = np.isfinite(best)
+        best = np.where(some, best, 0.0)
+        self._best[rows], self._some[rows] = best, some
+        self._advantage[rows] = learned - best[:, None]
 
     def rule_bonus(self, state) -> np.ndarray:
         """What the strategy rules add to Q(state, ·), judged at `state` itself."""
@@ -366,6 +394,7 @@ class QFunction:
         """Learned Q[index, action] = value (value iteration writes its values this way)."""
         self._values[index, action] = value + self._bonus[index, action]
         self._visits[index, action] += 1
+        self._refresh(index)
 
     def update(self, index, action, target, learning_rate):
         """Learned Q[index, action] += α (target − learned Q[index, action]); returns the
@@ -373,6 +402,7 @@ class QFunction:
         change = learning_rate * (target - self.learned_values(index)[action])
         self._values[index, action] += change
         self._visits[index, action] += 1
+        self._refresh(index)
         return change
 
     # --- runs trained apart, read as one ----------------------------------------------
@@ -427,6 +457,7 @@ class QFunction:
         for state, row, count, extra in zip(states, values, visits, bonus):
             i = self.add(state, row)
             self._visits[i], self._bonus[i] = count, extra
+            self._refresh(i)
         self._rebuild()
 
     # --- saving and loading ----------------------------------------------------------

@@ -187,7 +187,7 @@ def test_eval_takes_a_policy_file_and_an_sdf_path(tmp_path, capsys):
     from grasp.state import STATE_NAMES, STATE_SIZE
     q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1e6)
     q.add(np.zeros(STATE_SIZE))
-    q.values[0, ACTION_NAMES.index("approach")] = 1.0
+    q.assign(0, ACTION_NAMES.index("approach"), 1.0)
     q.save(tmp_path / "policy.npz")
     ball = tmp_path / "ball.sdf"
     ball.write_text(
@@ -437,7 +437,7 @@ def test_a_policy_decides_at_the_period_and_approaches_at_the_speed_it_was_train
     trained.scene.reach_depth_m = 0.02  # nor read by its top part
     q = QFunction(STATE_NAMES, ACTION_NAMES, np.full(STATE_SIZE, 0.1), 1e6)
     q.add(np.zeros(STATE_SIZE))
-    q.values[0, ACTION_NAMES.index("approach")] = 1.0
+    q.assign(0, ACTION_NAMES.index("approach"), 1.0)
     q.metadata["config_yaml"] = config_to_yaml(trained)
     q.save(tmp_path / "slow.npz")
     del q.metadata["config_yaml"]  # a file that keeps no config: the evaluation's period

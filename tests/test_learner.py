@@ -31,7 +31,7 @@ def test_frozen_learner_picks_the_greedy_action_and_changes_nothing():
     start = probe.diagram.GetOutputPort("state").Eval(probe.diagram.CreateDefaultContext())
     q = QFunction(STATE_NAMES, ACTION_NAMES, SCALES, 1e6)  # one state stands for all
     i = q.add(start)
-    q.values[i, action_index("approach")] = 1.0
+    q.assign(i, action_index("approach"), 1.0)
     before = q.values.copy()
     # The approach first brings the grasp centre over the box (6 cm), then descends.
     grasp, context, learner, _ = run_with(q, LearningSettings(training=False), 0.85)

@@ -56,9 +56,9 @@ def test_reads_within_reach_equal_a_search_of_every_state():
         q = make_q(h=1e-9, rebuild_every=50, neighbours=neighbours, kernel_width=1.5,
                    reach=reach)
         states = trajectory_states(rng, 600)
-        for i, s in enumerate(states[:570]):  # 20 states not yet in the tree
-            q.add(s, rng.normal(size=len(ACTION_NAMES)))
-            q._visits[i] = rng.integers(0, 3, size=len(ACTION_NAMES))
+        for s in states[:570]:  # 20 states not yet in the tree
+            q.add(s, rng.normal(size=len(ACTION_NAMES)),
+                  rng.integers(0, 3, size=len(ACTION_NAMES)))
         assert q._tree_size == 550
         # Near stored states (a quarter near those not yet in the tree), 0.5 to 3 units off.
         picks = rng.integers(0, 570, size=60)
@@ -260,6 +260,74 @@ def test_several_neighbours_average_learned_values_by_tries_and_distance(tmp_pat
     assert make_q(neighbours=2).q(np.zeros(STATE_SIZE))[0] == 0.0  # empty: the initial value
     with pytest.raises(ValueError, match="neighbours must be at least 1"):
         make_q(neighbours=0)
+
+
+def brute_force_advantages(q, state):
+    """The advantages read worked out over every stored state from its values, rule amounts
+    and tries, with nothing kept between reads."""
+    distances = np.linalg.norm(q.states / SCALES - state / SCALES, axis=1)
+    order = np.argsort(distances, kind="stable")[:q.neighbours]
+    order = order[distances[order] <= q.reach]
+    kernel = np.exp(-0.5 * (distances[order] / q.kernel_width) ** 2)
+    visits = q.visits[order]
+    learned = q.values[order] - q.bonus[order]
+    best = np.where(visits > 0, learned, -np.inf).max(axis=1)
+    some = np.isfinite(best)
+    if not some.any():
+        return np.full(len(ACTION_NAMES), q.initial_value)
+    best = np.where(some, best, 0.0)
+    weights = kernel[:, None] * visits
+    total = weights.sum(axis=0)
+    read = (kernel @ best) / kernel[some].sum() + \
+        ((learned - best[:, None]) * weights).sum(axis=0) / np.where(total > 0, total, 1.0)
+    return np.where(total > 0, read, q.initial_value)
+
+
+def test_the_advantage_read_follows_every_change_of_the_values(tmp_path):
+    """What the read keeps of each stored state follows adds, updates, value iteration's
+    assignments and rules injected: it reads as a search of every state, and bit for bit as
+    the same arrays saved and loaded (computed afresh); the arrays cannot be written past it."""
+    rng = np.random.default_rng(3)
+    q = make_q(h=1e-9, rebuild_every=40, neighbours=8, kernel_width=4.0, reach=12.0,
+               kernel_read="advantages")
+    states = trajectory_states(rng, 200)
+    queries = states[rng.integers(0, 150, size=30)] + \
+        0.2 * rng.normal(size=(30, STATE_SIZE)) * SCALES
+
+    def agrees():
+        q.save(tmp_path / "q.npz")
+        loaded = QFunction.load(tmp_path / "q.npz")
+        for x in queries:
+            read = q.learned(x)
+            assert np.count_nonzero(read) > len(ACTION_NAMES) // 2  # a read of neighbours
+            np.testing.assert_allclose(read, brute_force_advantages(q, x),
+                                       rtol=1e-12, atol=1e-12)
+            assert np.array_equal(read, loaded.learned(x))
+
+    for s in states[:150]:
+        q.add(s, rng.normal(size=len(ACTION_NAMES)), rng.integers(0, 2, size=len(ACTION_NAMES)))
+    agrees()
+    for i in rng.integers(0, 150, size=100):
+        q.update(int(i), int(rng.integers(len(ACTION_NAMES))), float(rng.normal()), 0.5)
+    for i in rng.integers(0, 150, size=20):
+        q.assign(int(i), int(rng.integers(len(ACTION_NAMES))), float(rng.normal()))
+    agrees()
+    # A rule adds to the values and to the rule amounts alike: the learned values read
+    # stay as they were (within rounding) where it holds.
+    before = [q.learned(x) for x in queries]
+    rule = parse_rule("p_PO_z < 0", "close", 5.0)
+    holding = sum(rule.holds(s) for s in states[:150])
+    assert 0 < holding < 150 and q.inject(rule) == holding
+    agrees()
+    for x, b in zip(queries, before):
+        np.testing.assert_allclose(q.learned(x), b, rtol=1e-12, atol=1e-12)
+    for s in states[150:]:
+        q.add(s)  # the rule applies to these as they are stored
+    agrees()
+    with pytest.raises(ValueError, match="read-only"):
+        q.values[0, 0] = 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        q.visits[0, 0] = 1
 
 
 def test_the_advantage_read_compares_actions_where_they_were_tried_together(tmp_path):
