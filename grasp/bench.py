@@ -551,7 +551,9 @@ def _stored_state_bytes(config):
     from grasp.training import state_scales
 
     scales = state_scales(config.learner)
-    return (len(scales) + int(np.isfinite(scales).sum()) + 3 * len(ACTION_NAMES) + 1) * 8
+    # states, scaled states, values, visits, bonuses, advantages, a norm and a best value
+    # (float64 or int64), and one flag (bool): what QFunction keeps of a state
+    return (len(scales) + int(np.isfinite(scales).sum()) + 4 * len(ACTION_NAMES) + 2) * 8 + 1
 
 
 def bench_memory(states=100_000, out=print):
@@ -566,7 +568,7 @@ def bench_memory(states=100_000, out=print):
               result["peak_mb"], "rss_baseline_mb": result["baseline_mb"],
               "rss_bytes_per_state": per_state,
               # states, scaled states (the variables the look-up compares), values, visits,
-              # bonuses (one per action each), a norm
+              # bonuses, advantages (one per action each), a norm, a best value, a flag
               "stored_state_bytes": _stored_state_bytes(load_config()),
               "rss_marks_mb": result["marks"]}
     out(f"memory: {result['states']:,} states stored as in training: peak "
