@@ -131,7 +131,7 @@ def _collisions(o: TestObject, base_z: float) -> list:
 
 def sdf(o: TestObject) -> str:
     # Imported here: grasp.model_generator imports this module as it loads.
-    from grasp.model_generator import _contact_props
+    from grasp.model_generator import contact_props
 
     com_height, (ixx, iyy, izz) = _inertia(o)
     height = _height(o)
@@ -139,7 +139,7 @@ def sdf(o: TestObject) -> str:
     base_z = -height / 2 if o.centred else 0.0
     shapes = []
     for name, pose, geometry in _collisions(o, base_z):
-        contact = "\n" + _contact_props(**TAGGED_CONTACT).rstrip() if o.drake_tags else ""
+        contact = "\n" + contact_props(**TAGGED_CONTACT).rstrip() if o.drake_tags else ""
         shapes.append(f"""      <collision name="{name}">
         <pose>{_f(*pose)}</pose>
         <geometry>{geometry}</geometry>{contact}
