@@ -173,18 +173,20 @@ class QFunction:
     def _k_nearest_scaled(self, x, k, within=np.inf):
         """(indices, scaled distances) of the k nearest stored states no farther than
         `within`, nearest first."""
+        tree_size = self._tree_size
         if self._tree is not None:
             # The bound prunes the tree's search: of states mostly far apart, few lie within
             # reach. The exact test is `within`, below.
-            _, found = self._tree.query(x, k=min(k, self._tree_size),
-                                        distance_upper_bound=_widened(within))
-            candidates = np.atleast_1d(found)
-            if candidates[-1] == self._tree_size:  # the size marks "none", found last
-                candidates = candidates[candidates < self._tree_size]
+            _, candidates = self._tree.query(x, k=min(k, tree_size),
+                                             distance_upper_bound=_widened(within))
+            if not isinstance(candidates, np.ndarray):  # one neighbour: a plain int
+                candidates = np.array([candidates])
+            if candidates[-1] == tree_size:  # the size marks "none", found last
+                candidates = candidates[candidates < tree_size]
         else:
             candidates = np.zeros(0, dtype=np.intp)
-        if self._tree_size < self._size:
-            candidates = np.concatenate([candidates, np.arange(self._tree_size, self._size)])
+        if tree_size < self._size:
+            candidates = np.concatenate([candidates, np.arange(tree_size, self._size)])
         if not len(candidates):
             return candidates, np.zeros(0)
         # Every candidate's distance computed one way, in index order, wherever it was found:
@@ -198,11 +200,10 @@ class QFunction:
         distances = np.sqrt(np.add.reduce(difference, axis=1))
         order = np.argsort(distances, kind="stable")[:k]
         indices, distances = candidates.take(order), distances.take(order)
-        if within < np.inf:
+        if distances[-1] > within:
             # Nearest first: those within reach are a prefix.
             near = int(np.searchsorted(distances, within, side="right"))
-            if near < len(distances):
-                indices, distances = indices[:near], distances[:near]
+            indices, distances = indices[:near], distances[:near]
         return indices, distances
 
     def _kernel_values(self, state):
@@ -224,17 +225,20 @@ class QFunction:
         kernel = np.exp(-0.5 * (distances / self.kernel_width) ** 2)
         weights = kernel[:, None] * self._visits.take(indices, axis=0)
         total = np.add.reduce(weights, axis=0)
-        tried = total > 0
-        every = tried.all()  # (then the untried's stand-ins below change nothing)
+        every = total.min() > 0  # every action tried: the untried's stand-ins change nothing
         if self.kernel_read == "advantages":
             some = self._some.take(indices)  # the neighbours where something was tried
-            if not some.any():
+            tried_somewhere = np.count_nonzero(some)
+            if not tried_somewhere:
                 return np.full(len(self.action_names), self.initial_value), total
-            value = (kernel @ self._best.take(indices)) / kernel[some].sum()
+            # (kernel[some] is kernel itself, summed in the same order, where all were tried)
+            weight = kernel.sum() if tried_somewhere == len(some) else kernel[some].sum()
+            value = (kernel @ self._best.take(indices)) / weight
             learned = self._advantage.take(indices, axis=0)
             learned *= weights
             if every:
                 return value + np.add.reduce(learned, axis=0) / total, total
+            tried = total > 0
             read = value + np.add.reduce(learned, axis=0) / np.where(tried, total, 1.0)
             return np.where(tried, read, self.initial_value), total
         learned = self._values.take(indices, axis=0)
@@ -242,6 +246,7 @@ class QFunction:
         learned *= weights
         if every:
             return np.add.reduce(learned, axis=0) / total, total
+        tried = total > 0
         average = np.add.reduce(learned, axis=0) / np.where(tried, total, 1.0)
         return np.where(tried, average, self.initial_value), total
 
@@ -373,7 +378,7 @@ class QFunction:
         if self.neighbours > 1 and self._size:
             learned, tries = self._kernel_values(state)
             values = (learned + self.rule_bonus(state)) if self.rules else learned
-            best = np.flatnonzero(values == values.max())
+            best = (values == values.max()).nonzero()[0]
             return int(best[0]) if len(best) == 1 else int(best[np.argmax(tries[best])])
         return int(np.argmax(self.q(state)))
 
