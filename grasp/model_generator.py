@@ -13,7 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+_PACKAGE_DIR = Path(__file__).resolve().parent
+# The models: inside the package where a wheel was installed (pyproject.toml puts models/
+# there), else models/ beside it, in the source tree (a clone, an editable install).
+MODELS_DIR = _PACKAGE_DIR / "models" if (_PACKAGE_DIR / "models" / "package.xml").is_file() \
+    else _PACKAGE_DIR.parent / "models"
 
 DENSITY_KG_PER_M3 = 1100.0  # soft tissue and bone, roughly water
 # Point contact. Drake combines two bodies' stiffnesses in series (k1 k2 / (k1 + k2)), so

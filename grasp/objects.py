@@ -28,13 +28,12 @@ from pydrake.systems.framework import DiagramBuilder
 from scipy.spatial import ConvexHull, QhullError
 
 from grasp.atomic import atomic_output
-from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, OBJECT_CONTACT
+from grasp.model_generator import FOOT_DROP_M, FOOT_RADIUS_M, MODELS_DIR, OBJECT_CONTACT
 
 # Rigid hydroelastic objects (against the hydroelastic hand): the surface mesh of a curved
 # shape is made at this resolution, finer than the hand's 1 cm capsules.
 RIGID_RESOLUTION_HINT_M = 0.005
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 PACKAGE_NAME = "grasp_models"
 SHIPPED_OBJECTS = ("box", "mug", "banana")
 TEST_SET_FOLDER = "test_set"  # the project's test objects, never trained on

@@ -1,5 +1,11 @@
 """The hand and object models: structure, joints, masses, and the committed files."""
 
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pydrake.geometry import Capsule
@@ -117,3 +123,32 @@ def test_the_hand_span_that_objects_are_checked_against_is_the_models():
     thumb, index = points("thumb_2", "thumb_3"), points("index_2", "index_3")
     span = np.linalg.norm(thumb[:, None, :] - index[None, :, :], axis=2).max()
     assert abs(span - HAND_SPAN_M) < 0.005, span
+
+
+def test_an_installed_wheel_carries_the_models_and_runs_from_anywhere(tmp_path):
+    """`pip install .` (not editable) puts models/ inside the package: the shipped objects and
+    the test set load with no source tree beside it."""
+    source = tmp_path / "source"
+    root = Path(__file__).resolve().parent.parent
+    skip = shutil.ignore_patterns("__pycache__", "*.egg-info", "build")
+    source.mkdir()
+    for part in ("pyproject.toml", "README.md"):
+        shutil.copy(root / part, source / part)
+    for part in ("grasp", "models"):
+        shutil.copytree(root / part, source / part, ignore=skip)
+    pip = [sys.executable, "-m", "pip", "-q"]
+    subprocess.run(pip + ["wheel", "--no-deps", "--no-build-isolation", str(source), "-w",
+                          str(tmp_path / "wheel")], check=True, capture_output=True)
+    wheel = next((tmp_path / "wheel").glob("grasp-*.whl"))
+    subprocess.run(pip + ["install", "--no-deps", "--target", str(tmp_path / "site"),
+                          str(wheel)], check=True, capture_output=True)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "site")}
+    where = subprocess.run([sys.executable, "-c", "import grasp.model_generator as m; "
+                            "print(m.MODELS_DIR)"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True, check=True)
+    assert Path(where.stdout.strip()) == tmp_path / "site" / "grasp" / "models"
+    run = subprocess.run([sys.executable, "-m", "grasp", "simulate", "--object", "tall_can",
+                          "--actions", "approach:0.05"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "plant steps" in run.stdout
