@@ -274,18 +274,22 @@ class _ExpandingHull:
         c = self.count
         distance = self.planes[:c] @ self.lifted[j]
         hidden = distance < -self.tol  # a point on a facet's plane replaces it too
-        seen = np.flatnonzero(~hidden)
-        around = self.neighbours[seen]
-        row, k = np.nonzero(hidden[around])
-        f, g = seen[row], around[row, k]
+        # (take, not fancy indexing: the same rows at a third to a quarter of the cost)
+        seen = (~hidden).nonzero()[0]
+        around = self.neighbours.take(seen, axis=0)
+        row, k = hidden.take(around).nonzero()
+        f, g = seen.take(row), around[row, k]
         h = len(f)
         across = np.arange(h)
-        vertices = self.vertices[f]
+        vertices = self.vertices.take(f, axis=0)
         vertices[across, k] = j
-        planes = distance[f, None] * self.planes[g]
-        planes -= distance[g, None] * self.planes[f]
+        planes = self.planes.take(g, axis=0)
+        planes *= distance.take(f)[:, None]
+        parents = self.planes.take(f, axis=0)
+        parents *= distance.take(g)[:, None]
+        planes -= parents
         planes /= np.sqrt(np.einsum("ij,ij->i", planes[:, :6], planes[:, :6]))[:, None]
-        corners = self.lifted[vertices]
+        corners = self.lifted.take(vertices, axis=0)
         residual = np.abs(np.einsum("hkd,hd->hk", corners, planes))
         if h and not residual.max() <= self.tol:  # (a NaN fails too)
             # Where f and g are nearly one plane their combination is lost to rounding: the
@@ -297,22 +301,30 @@ class _ExpandingHull:
         ids = c + across
         neighbours = np.empty((h, 6), dtype=np.intp)
         neighbours[across, k] = g
-        facing = self.neighbours[g] == f[:, None]
-        slot = np.argmax(facing, axis=1)
-        if not facing[across, slot].all():
+        # Each g names f across exactly one of its ridges: that slot now names the new facet.
+        facing_row, facing_slot = (self.neighbours.take(g, axis=0) == f[:, None]).nonzero()
+        if len(facing_row) != h or (facing_row != across).any():
             raise _Inconsistent("a facet beyond the horizon does not face back")
-        self.neighbours[g, slot] = ids
-        # The new facets meet each other across the ridges through j: pair them by key.
-        labels = self.labels[vertices]
-        keys = labels.sum(axis=1)[:, None] - labels
-        keys[across, k] = _NOT_A_KEY  # the ridge on the horizon, met above
-        order = np.argsort(keys, axis=None)[:5 * h]
-        paired = keys.flat[order]
-        if h % 2 or np.any(paired[0::2] != paired[1::2]):
+        self.neighbours[g, facing_slot] = ids
+        # The new facets meet each other across the ridges through j: pair them by key. Each
+        # key's low bits are replaced by its slot's place (row * 6 + slot), so that one sort
+        # of the keys puts the two slots of a ridge side by side and says which they are.
+        labels = self.labels.take(vertices)
+        keys = labels.sum(axis=1, keepdims=True) - labels
+        keys[across, k] = _NOT_A_KEY  # the ridge on the horizon, met above: sorted last
+        bits = (6 * h).bit_length()
+        place = (1 << bits) - 1
+        keys &= ~place
+        keys |= np.arange(6 * h).reshape(h, 6)
+        ordered = np.sort(keys, axis=None)[:5 * h]
+        ridges = ordered >> bits
+        if h % 2 or (ridges[0::2] != ridges[1::2]).any():
             raise _Inconsistent("the new facets do not close up")
-        first, second = order[0::2], order[1::2]
-        neighbours.flat[first] = c + second // 6
-        neighbours.flat[second] = c + first // 6
+        ordered &= place
+        first, second = ordered[0::2], ordered[1::2]
+        flat = neighbours.reshape(-1)  # a view: neighbours is new and contiguous
+        flat[first] = c + second // 6
+        flat[second] = c + first // 6
         self.planes[seen, 6] = np.inf
         self.vertices[c:c + h], self.neighbours[c:c + h] = vertices, neighbours
         self.planes[c:c + h] = planes
