@@ -20,12 +20,15 @@ MODELS_DIR = _PACKAGE_DIR / "models" if (_PACKAGE_DIR / "models" / "package.xml"
     else _PACKAGE_DIR.parent / "models"
 
 DENSITY_KG_PER_M3 = 1100.0  # soft tissue and bone, roughly water
-# Point contact. Drake combines two bodies' stiffnesses in series (k1 k2 / (k1 + k2)), so
-# 100,000 N/m on each side is 50,000 N/m in a hand-object contact: a closed grip, which
-# presses each digit's servos at their limit, sinks about half as deep as at 50,000 N/m a side
-# and holds as often (README, "How deep it sinks"). The table (a wooden top) is as stiff.
-HAND_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=1.0)
-OBJECT_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=0.8)
+# Point contact. Drake combines two bodies' stiffnesses in series (k1 k2 / (k1 + k2)): the
+# hand at 120,000 N/m and an object at 100,000 make 54,500 N/m in a contact, where a closed
+# grip presses each digit's servos at their limit (README, "How deep it sinks"). Hunt-Crossley
+# dissipation d scales a contact's force by 1 - d x its separation speed: at 15 s/m a contact
+# whose normal jumps to another feature of a convex piece, and so reads as separating for a
+# step or two, keeps some of its force, where at 20 s/m the palm sank 3.4 mm into the banana
+# (README, "What is left past 2 mm"). The table (a wooden top) stays at 100,000 N/m, 20 s/m.
+HAND_CONTACT = dict(stiffness_N_per_m=1.2e5, dissipation_s_per_m=15.0, mu=1.0)
+OBJECT_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=15.0, mu=0.8)
 TABLE_CONTACT = dict(stiffness_N_per_m=1.0e5, dissipation_s_per_m=20.0, mu=0.5)
 # Compliant hydroelastic (hand_hydroelastic.sdf): each capsule and the palm a soft volume
 # whose pressure grows with depth, against rigid objects, so that a contact is a patch with
