@@ -26,10 +26,16 @@ with pre-merging off ("Q0"; a round Qhull refuses that way is built again with t
 merging). `hull_epsilon` is the plain full-hull evaluation both are tested against.
 """
 
+import functools
+
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 MIN_WRENCHES = 7  # a full-dimensional hull in 6-D needs at least 7 points
+
+
+_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])  # column orders for `_cross`
+_AXES = np.eye(3)
 
 
 def _points_array(name, value):
@@ -40,27 +46,36 @@ def _points_array(name, value):
         array = array.reshape(1, 3)
     if array.ndim != 2 or array.shape[1] != 3:
         raise ValueError(f"ferrari_canny: {name} must have shape (n, 3), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"ferrari_canny: {name} contains NaN or infinite values")
     return array
 
 
 def _cross(a, b):
-    """Row-wise cross products of (n, 3) arrays (np.cross costs about 20 times as much on
-    these small arrays)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.column_stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    """Row-wise cross products of (n, 3) arrays, a × b = a[:, (1, 2, 0)] b[:, (2, 0, 1)] −
+    a[:, (2, 0, 1)] b[:, (1, 2, 0)] with whole columns taken at once (np.cross costs about
+    20 times as much on these small arrays, and column by column twice as much)."""
+    return a.take(_NEXT, axis=1) * b.take(_AFTER, axis=1) - \
+        a.take(_AFTER, axis=1) * b.take(_NEXT, axis=1)
 
 
 def _tangents(normals):
     """Two unit tangents per unit normal, orthogonal to it and to each other."""
     # Cross with the coordinate axis least aligned with each normal: never near-parallel.
-    axes = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    axes = _AXES.take(np.argmin(np.abs(normals), axis=1), axis=0)
     t1 = _cross(normals, axes)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t1 /= np.sqrt((t1 * t1).sum(axis=1, keepdims=True))
     t2 = _cross(normals, t1)
     return t1, t2
+
+
+@functools.lru_cache(maxsize=None)
+def _pyramid(edges):
+    """cos θ and sin θ of a pyramid's edges, θ = 2π k / edges (shared: read-only)."""
+    theta = 2 * np.pi * np.arange(edges) / edges
+    cos, sin = np.cos(theta), np.sin(theta)
+    cos.flags.writeable = sin.flags.writeable = False
+    return cos, sin
 
 
 def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
@@ -74,35 +89,41 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
     points = _points_array("points", points)
     normals = _points_array("normals", normals)
     center = np.asarray(center, dtype=float).reshape(-1)
-    if center.shape != (3,) or not np.all(np.isfinite(center)):
+    if center.shape != (3,) or not np.isfinite(center).all():
         raise ValueError(f"ferrari_canny: center must be 3 finite numbers, got {center}")
     if points.shape != normals.shape:
         raise ValueError(f"ferrari_canny: points {points.shape} and normals {normals.shape} "
                          "differ in shape")
-    mu = np.broadcast_to(np.asarray(mu, dtype=float), (len(points),)).copy()
-    if not np.all(np.isfinite(mu)):
+    mu = np.asarray(mu, dtype=float)
+    mu = np.full(len(points), mu) if mu.ndim == 0 else \
+        np.broadcast_to(mu, (len(points),)).copy()
+    if not np.isfinite(mu).all():
         raise ValueError("ferrari_canny: mu contains NaN or infinite values")
-    if np.any(mu < 0):
+    if (mu < 0).any():
         raise ValueError(f"ferrari_canny: mu must be >= 0, got {mu.min()}")
     if int(edges) != edges or edges < 1:
         raise ValueError(f"ferrari_canny: edges must be a positive integer, got {edges}")
     if length is not None and not (np.isfinite(length) and length > 0):
         raise ValueError(f"ferrari_canny: length must be a positive number, got {length}")
-    radii = np.zeros(len(points)) if patch_radii is None else \
-        np.broadcast_to(np.asarray(patch_radii, dtype=float), (len(points),)).copy()
-    if not np.all(np.isfinite(radii)) or np.any(radii < 0):
-        raise ValueError("ferrari_canny: patch_radii must be finite and >= 0")
-    norms = np.linalg.norm(normals, axis=1)
+    radii = None
+    if patch_radii is not None:
+        radii = np.broadcast_to(np.asarray(patch_radii, dtype=float), (len(points),)).copy()
+        if not np.isfinite(radii).all() or (radii < 0).any():
+            raise ValueError("ferrari_canny: patch_radii must be finite and >= 0")
+    # (Norms as np.linalg.norm takes them, without its call's cost.)
+    norms = np.sqrt((normals * normals).sum(axis=1))
     keep = norms > 1e-12
-    points, normals, mu = points[keep], normals[keep] / norms[keep, None], mu[keep]
-    radii = radii[keep]
+    if not keep.all():
+        points, normals, norms, mu = points[keep], normals[keep], norms[keep], mu[keep]
+        radii = None if radii is None else radii[keep]
+    normals = normals / norms[:, None]
     r = points - center
     if length is None:
-        length = float(np.max(np.linalg.norm(r, axis=1))) if len(r) else 0.0
+        length = float(np.sqrt((r * r).sum(axis=1).max())) if len(r) else 0.0
     if len(points) == 0 or length <= 0:
         return np.zeros((0, 6)), length
     t1, t2 = _tangents(normals)
-    theta = 2 * np.pi * np.arange(int(edges)) / int(edges)
+    cos, sin = _pyramid(int(edges))
     # forces[i, k] = n_i + mu_i (cos θ_k t1_i + sin θ_k t2_i), and the torque is linear in the
     # force: each edge's wrench is [1, mu cos θ, mu sin θ] times the contact's basis wrenches
     # [n; r × n / L], [t1; r × t1 / L], [t2; r × t2 / L], all three from one cross product.
@@ -113,11 +134,11 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
     basis = np.hstack([forces, torques]).reshape(3, count, 6).transpose(1, 0, 2)  # (n, 3, 6)
     coefficients = np.empty((count, int(edges), 3))
     coefficients[:, :, 0] = 1.0
-    coefficients[:, :, 1] = mu[:, None] * np.cos(theta)
-    coefficients[:, :, 2] = mu[:, None] * np.sin(theta)
+    coefficients[:, :, 1] = mu[:, None] * cos
+    coefficients[:, :, 2] = mu[:, None] * sin
     wrenches = (coefficients @ basis).reshape(-1, 6)
-    patches = radii > 0
-    if not patches.any():
+    patches = None if radii is None else radii > 0
+    if patches is None or not patches.any():
         return wrenches, length
     n, twist = normals[patches], (2.0 / 3.0) * (mu * radii)[patches, None] * normals[patches]
     about = _cross(r[patches], n)
@@ -136,14 +157,15 @@ def _usable(wrenches):
     if len(wrenches) < MIN_WRENCHES:
         return None
     rounded = np.round(wrenches, 12)
-    rounded = rounded[np.argsort(rounded @ _PROJECTION, kind="stable")]
+    rounded = rounded.take(np.argsort(rounded @ _PROJECTION, kind="stable"), axis=0)
     repeated = np.zeros(len(rounded), dtype=bool)
-    repeated[1:] = np.all(rounded[1:] == rounded[:-1], axis=1)
+    repeated[1:] = (rounded[1:] == rounded[:-1]).all(axis=1)
     unique = rounded[~repeated]
     if len(unique) < MIN_WRENCHES:
         return None
     scale = max(1.0, float(np.abs(unique).max()))
-    if np.linalg.svd(unique - unique.mean(axis=0), compute_uv=False)[-1] <= 1e-9 * scale:
+    centred = unique - unique.sum(axis=0) / len(unique)  # (the mean, without np.mean's cost)
+    if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-9 * scale:
         return None  # flat: the hull has no interior
     return unique
 
@@ -189,8 +211,13 @@ def _labels(count):
 _LABELS = _labels(4096)
 # The simplex on 7 points: facet i leaves out point i (its corners, the other six).
 _OTHERS = np.array([[j for j in range(7) if j != i] for i in range(7)])
+# Its slot partners: facet i's slot s names facet g = _OTHERS[i, s], whose slot naming i
+# is i, or i − 1 where i > g.
+_SIMPLEX_PARTNERS = 6 * _OTHERS + np.arange(7)[:, None] - (np.arange(7)[:, None] > _OTHERS)
+_PLACES = np.arange(6 * 8192)  # slot places, kept: slices of it cost less than aranges
+_SWAPPED = _PLACES ^ 1  # 1, 0, 3, 2, ...: each pair's other member
 _NOT_A_KEY = np.iinfo(np.int64).max
-_CHUNK = 256  # facets checked at a time: the check's arrays stay small
+_CHUNK = 2048  # facets checked at a time (mostly all): the check's arrays stay small
 
 
 class _Inconsistent(Exception):
@@ -206,14 +233,25 @@ def _start(points):
     return np.flatnonzero(picked)
 
 
+def _partners(neighbours):
+    """The slot partners (`_ExpandingHull.partners`) of a hull given by its facets'
+    neighbours, as Qhull gives them."""
+    facing = neighbours[neighbours] == np.arange(len(neighbours))[:, None, None]
+    if not np.all(facing.sum(axis=2) == 1):
+        raise _Inconsistent("a facet does not face back")
+    return 6 * neighbours + facing.argmax(axis=2)
+
+
 class _ExpandingHull:
     """The triangulated hull of some of the wrenches, grown one wrench at a time
     (beneath-beyond): the facets a new point sees go, and each ridge between a facet it sees
     and one it does not (the horizon) is joined to it.
 
     Facet i has corners `vertices[i]`, plane `planes[i]` = [n, b] (n·w = b, n the outward unit
-    normal; b = inf once the facet is gone) and `neighbours[i, s]`, the facet across the ridge
-    that leaves out corner s. A new facet's plane is found from its two parents' planes, which
+    normal; b = inf once the facet is gone) and `partners[i, s]` = 6 g + t: across the ridge
+    that leaves out corner s lies facet g, whose slot t is that ridge. The partners pair the
+    slots (read flat, partners[partners[x]] = x), so the slot facing back across the horizon
+    is one lookup. A new facet's plane is found from its two parents' planes, which
     share its ridge: their combination d_f [n_g, b_g] − d_g [n_f, b_f], with d the new point's
     distances beyond f (seen) and g (not), passes through the ridge and the new point, and
     has beneath it whatever lay beneath both: no hull rebuilt, and a linear solve only where
@@ -228,17 +266,22 @@ class _ExpandingHull:
         simplex = self._simplex(points, start) if len(start) == MIN_WRENCHES else None
         if simplex is None:
             hull = _inner_hull(points[start])
-            simplex = (start[hull.simplices], hull.neighbors,
+            simplex = (start[hull.simplices], _partners(hull.neighbors),
                        np.hstack([hull.equations[:, :6], -hull.equations[:, 6:]]))
-        vertices, neighbours, planes = simplex
+        vertices, partners, planes = simplex
         self.count = len(vertices)
         capacity = max(8192, 2 * self.count)
         # Rows from `count` on are unused (never read): left unwritten, their pages untouched.
         self.vertices = np.empty((capacity, 6), dtype=np.intp)
-        self.neighbours = np.empty((capacity, 6), dtype=np.intp)
+        self.partners = np.empty((capacity, 6), dtype=np.intp)
         self.planes = np.empty((capacity, 7))
-        self.vertices[:self.count], self.neighbours[:self.count] = vertices, neighbours
+        self.vertices[:self.count], self.partners[:self.count] = vertices, partners
         self.planes[:self.count] = planes
+
+    @property
+    def neighbours(self):
+        """neighbours[i, s]: the facet across facet i's ridge that leaves out corner s."""
+        return self.partners[:self.count] // 6
 
     def _simplex(self, points, start):
         """The 7 facets of the simplex on 7 start points (facet i leaves out point i, and its
@@ -254,7 +297,7 @@ class _ExpandingHull:
         # Each facet must leave its opposite point clearly beneath it.
         if not np.all(np.einsum("id,id->i", planes, self.lifted[start]) < -1e3 * self.tol):
             return None
-        return start[_OTHERS], _OTHERS, planes
+        return start[_OTHERS], _SIMPLEX_PARTNERS, planes
 
     def nearest(self):
         """The plane [n, b] of the facet nearest the origin."""
@@ -262,7 +305,7 @@ class _ExpandingHull:
 
     def _grow(self, need):
         capacity = max(need, 2 * len(self.planes))
-        for name in ("vertices", "neighbours", "planes"):
+        for name in ("vertices", "partners", "planes"):
             array = getattr(self, name)
             grown = np.empty((capacity,) + array.shape[1:], dtype=array.dtype)
             grown[:self.count] = array[:self.count]
@@ -273,21 +316,33 @@ class _ExpandingHull:
         facets joining it to their horizon."""
         c = self.count
         distance = self.planes[:c] @ self.lifted[j]
-        hidden = distance < -self.tol  # a point on a facet's plane replaces it too
-        # (take, not fancy indexing: the same rows at a third to a quarter of the cost)
-        seen = (~hidden).nonzero()[0]
-        around = self.neighbours.take(seen, axis=0)
-        row, k = hidden.take(around).nonzero()
-        f, g = seen.take(row), around[row, k]
+        # A point on a facet's plane replaces it too. (The planes are finite or gone, b = inf:
+        # no distance is NaN. And take, not fancy indexing: the same rows at a third to a
+        # quarter of the cost.)
+        seen = (distance >= -self.tol).nonzero()[0]
+        around = self.partners.take(seen, axis=0)
+        # The horizon: slots (6 × row + k) of seen facets whose partner is in a hidden one.
+        horizon = (distance.take(around // 6) < -self.tol).ravel().nonzero()[0]
+        facing = around.take(horizon)  # 6 g + t: g's slot t faces back
+        row, k = np.divmod(horizon, 6)
+        f, g = seen.take(row), facing // 6
         h = len(f)
-        across = np.arange(h)
-        vertices = self.vertices.take(f, axis=0)
-        vertices[across, k] = j
-        planes = self.planes.take(g, axis=0)
-        planes *= distance.take(f)[:, None]
-        parents = self.planes.take(f, axis=0)
-        parents *= distance.take(g)[:, None]
-        planes -= parents
+        if c + h > len(self.planes):
+            self._grow(c + h)
+        # New facet i (row c + i) is f's corners with corner k replaced by j: its slot k (flat,
+        # slot[i] of the new rows) is the horizon ridge.
+        slot = (_PLACES[:6 * h:6] if 6 * h <= len(_PLACES) else np.arange(0, 6 * h, 6)) + k
+        vertices = self.vertices[c:c + h]  # (written in place: mode="clip" takes unbuffered)
+        self.vertices.take(f, axis=0, out=vertices, mode="clip")
+        # f and g share only the horizon ridge: their corners off it differ (the same corners
+        # would be a simplex folded flat, g naming f twice: rounding broke the hull).
+        if (self.vertices.ravel().take(facing) == vertices.ravel().take(slot)).any():
+            raise _Inconsistent("a facet beyond the horizon faces back twice")
+        vertices.ravel()[slot] = j
+        pair = np.concatenate((g, f))
+        parents = self.planes.take(pair, axis=0).reshape(2, h, 7)
+        parents *= distance.take(pair).reshape(2, h)[::-1, :, None]  # d_f P_g, d_g P_f
+        planes = np.subtract(parents[0], parents[1], out=self.planes[c:c + h])
         planes /= np.sqrt(np.einsum("ij,ij->i", planes[:, :6], planes[:, :6]))[:, None]
         corners = self.lifted.take(vertices, axis=0)
         residual = np.abs(np.einsum("hkd,hd->hk", corners, planes))
@@ -296,38 +351,29 @@ class _ExpandingHull:
             # plane through the facet's own corners instead.
             off = ~(residual.max(axis=1) <= self.tol)
             planes[off] = self._plane_through(corners[off], k[off])
-        if c + h > len(self.planes):
-            self._grow(c + h)
-        ids = c + across
-        neighbours = np.empty((h, 6), dtype=np.intp)
-        neighbours[across, k] = g
-        # Each g names f across exactly one of its ridges: that slot now names the new facet.
-        facing_row, facing_slot = (self.neighbours.take(g, axis=0) == f[:, None]).nonzero()
-        if len(facing_row) != h or (facing_row != across).any():
-            raise _Inconsistent("a facet beyond the horizon does not face back")
-        self.neighbours[g, facing_slot] = ids
+        flat = self.partners.reshape(-1)  # a view
+        flat[facing] = new = 6 * c + slot  # across the horizon: each slot names the other
+        flat[new] = facing
         # The new facets meet each other across the ridges through j: pair them by key. Each
         # key's low bits are replaced by its slot's place (row * 6 + slot), so that one sort
         # of the keys puts the two slots of a ridge side by side and says which they are.
         labels = self.labels.take(vertices)
-        keys = labels.sum(axis=1, keepdims=True) - labels
-        keys[across, k] = _NOT_A_KEY  # the ridge on the horizon, met above: sorted last
+        keys = (np.einsum("ij->i", labels)[:, None] - labels).ravel()
+        keys[slot] = _NOT_A_KEY  # the ridge on the horizon, met above: sorted last
         bits = (6 * h).bit_length()
         place = (1 << bits) - 1
         keys &= ~place
-        keys |= np.arange(6 * h).reshape(h, 6)
-        ordered = np.sort(keys, axis=None)[:5 * h]
-        ridges = ordered >> bits
-        if h % 2 or (ridges[0::2] != ridges[1::2]).any():
+        keys |= _PLACES[:6 * h] if 6 * h <= len(_PLACES) else np.arange(6 * h)
+        keys.sort()
+        ordered = keys[:5 * h]
+        # Paired keys differ in their low bits only.
+        if h % 2 or h and (ordered[0::2] ^ ordered[1::2]).max() > place:
             raise _Inconsistent("the new facets do not close up")
         ordered &= place
-        first, second = ordered[0::2], ordered[1::2]
-        flat = neighbours.reshape(-1)  # a view: neighbours is new and contiguous
-        flat[first] = c + second // 6
-        flat[second] = c + first // 6
+        ordered += 6 * c
+        flat[ordered] = ordered.take(_SWAPPED[:5 * h] if 5 * h <= len(_SWAPPED) else
+                                     np.arange(5 * h) ^ 1)  # each slot names the other
         self.planes[seen, 6] = np.inf
-        self.vertices[c:c + h], self.neighbours[c:c + h] = vertices, neighbours
-        self.planes[c:c + h] = planes
         self.count = c + h
 
     def _plane_through(self, corners, k, inside=None):
@@ -355,10 +401,10 @@ class _ExpandingHull:
         """Whether every member lies beneath every facet's plane (within tol): the facets,
         closed as `add` keeps them and through their own corners, are then the members'
         hull."""
-        live = np.flatnonzero(np.isfinite(self.planes[:self.count, 6]))
-        lifted = self.lifted[members]
+        live = np.isfinite(self.planes[:self.count, 6]).nonzero()[0]
+        lifted = self.lifted[members].T
         for begin in range(0, len(live), _CHUNK):
-            if not (lifted @ self.planes[live[begin:begin + _CHUNK]].T).max() <= tol:
+            if not (self.planes.take(live[begin:begin + _CHUNK], axis=0) @ lifted).max() <= tol:
                 return False  # (NaN fails too)
         return True
 

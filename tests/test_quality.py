@@ -224,6 +224,10 @@ def test_the_expanding_hull_grown_by_every_point_is_the_full_hull(seed, start_fa
         for slot, other in enumerate(hull.neighbours[i]):
             ridge = set(hull.vertices[i]) - {hull.vertices[i][slot]}
             assert other in live and ridge <= set(hull.vertices[other])
+    # The slot partners pair the slots: the slot across each ridge names the slot it came from.
+    partners = hull.partners[live].ravel()
+    assert np.array_equal(hull.partners.ravel()[partners],
+                          6 * np.repeat(live, 6) + np.tile(np.arange(6), len(live)))
     assert hull.is_hull_of(members, 1e-12)
 
 
