@@ -398,9 +398,11 @@ class DemoConfig:
     # `alone_decision_period_s` (0: `decision_period_s`, the paper's form) and trains for
     # `alone_episodes` (0: `learner.episodes`). Decided every 0.5 s, `approach` and `close`
     # each bring the hand most of the way in one decision, and the grasp lies a few
-    # decisions from the start instead of twenty (README, "What learning buys").
+    # decisions from the start instead of twenty (README, "What learning buys"). 1,400
+    # episodes train in about 5.5 minutes, inside the 8 asked of it; over two learner seeds
+    # they grasped more of the development draws than 1,000 (README, "What learning buys").
     alone_decision_period_s: float = 0.5
-    alone_episodes: int = 1000
+    alone_episodes: int = 1400
     # Its `approach` moves at this speed (0: `controller.approach_speed_m_per_s`): at 0.27 m/s
     # one 0.5 s decision lands the palm from anywhere in the evaluation's starts, where at
     # 0.12 m/s it leaves the palm in mid-air and the next decision may close there. A policy
