@@ -399,8 +399,9 @@ class DemoConfig:
     # `alone_episodes` (0: `learner.episodes`). Decided every 0.5 s, `approach` and `close`
     # each bring the hand most of the way in one decision, and the grasp lies a few
     # decisions from the start instead of twenty (README, "What learning buys"). 1,400
-    # episodes train in about 5.5 minutes, inside the 8 asked of it; over two learner seeds
-    # they grasped more of the development draws than 1,000 (README, "What learning buys").
+    # episodes train in 5-6 minutes, inside the 8 asked of it; over two learner seeds they
+    # grasped more of the development draws than 1,000 (README, "Then the learner alone
+    # trained longer").
     alone_decision_period_s: float = 0.5
     alone_episodes: int = 1400
     # Its `approach` moves at this speed (0: `controller.approach_speed_m_per_s`): at 0.27 m/s
