@@ -151,9 +151,9 @@ def primitive_wrenches(points, normals, center, mu, *, edges=8, length=None,
 _PROJECTION = np.random.default_rng(6).normal(size=6)
 
 
-def _usable(wrenches):
-    """Unique wrenches (equal to 12 decimals: one), or None when they cannot enclose the
-    origin in 6-D."""
+def _distinct(wrenches):
+    """Unique wrenches (equal to 12 decimals: one), or None when too few are left to enclose
+    the origin in 6-D."""
     if len(wrenches) < MIN_WRENCHES:
         return None
     rounded = np.round(wrenches, 12)
@@ -161,13 +161,31 @@ def _usable(wrenches):
     repeated = np.zeros(len(rounded), dtype=bool)
     repeated[1:] = (rounded[1:] == rounded[:-1]).all(axis=1)
     unique = rounded[~repeated]
-    if len(unique) < MIN_WRENCHES:
-        return None
+    return None if len(unique) < MIN_WRENCHES else unique
+
+
+# A flat set's hull lies in a slab as thin as its least singular value, and so does any ball
+# in it: an epsilon above this (times max(1, scale)) is never a flat set's.
+_NOT_FLAT_ABOVE = 1e-6
+
+
+def _flat(unique) -> bool:
+    """Whether the wrenches' hull has no interior (their least singular value about their
+    mean is within 1e-9 of max(1, their scale))."""
     scale = max(1.0, float(np.abs(unique).max()))
     centred = unique - unique.sum(axis=0) / len(unique)  # (the mean, without np.mean's cost)
-    if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-9 * scale:
-        return None  # flat: the hull has no interior
-    return unique
+    return bool(np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-9 * scale)
+
+
+def _usable(wrenches):
+    """Unique wrenches (equal to 12 decimals: one), or None when they cannot enclose the
+    origin in 6-D."""
+    unique = _distinct(wrenches)
+    return None if unique is None or _flat(unique) else unique
+
+
+class _Flat(Exception):
+    """The wrenches' hull has no interior: epsilon is 0."""
 
 
 def hull_epsilon(wrenches) -> float:
@@ -257,7 +275,9 @@ class _ExpandingHull:
     has beneath it whatever lay beneath both: no hull rebuilt, and a linear solve only where
     rounding loses that combination."""
 
-    def __init__(self, points, start, tol):
+    def __init__(self, points, start, tol, flat=lambda: False):
+        """`flat`: whether the points' hull has no interior (asked, and _Flat raised if so,
+        only before Qhull builds the start hull: a standing simplex shows an interior)."""
         self.tol = tol
         self.inside = points[start].mean(axis=0)
         self.lifted = np.hstack([points, -np.ones((len(points), 1))])  # [w, −1]: plane · it
@@ -265,6 +285,8 @@ class _ExpandingHull:
             _labels(len(points))
         simplex = self._simplex(points, start) if len(start) == MIN_WRENCHES else None
         if simplex is None:
+            if flat():
+                raise _Flat
             hull = _inner_hull(points[start])
             simplex = (start[hull.simplices], _partners(hull.neighbors),
                        np.hstack([hull.equations[:, :6], -hull.equations[:, 6:]]))
@@ -409,12 +431,12 @@ class _ExpandingHull:
         return True
 
 
-def _expanding_epsilon(points, start, scale):
+def _expanding_epsilon(points, start, scale, flat=lambda: False):
     """Epsilon by the expanding hull: each round adds the support point of the nearest facet,
     until that facet's plane supports every wrench."""
     in_hull = np.zeros(len(points), dtype=bool)
     in_hull[start] = True
-    hull = _ExpandingHull(points, start, _SEEN * scale)
+    hull = _ExpandingHull(points, start, _SEEN * scale, flat)
     tol = _SUPPORTED * scale
     for _ in range(len(points)):
         plane = hull.nearest()
@@ -471,18 +493,31 @@ def support_epsilon(wrenches) -> float:
     """Epsilon by growing an inner hull Q until its nearest facet supports the whole hull:
     the expanding hull, or, where rounding breaks its structure, hulls Qhull rebuilds each
     round (and the full hull where Qhull refuses those)."""
-    points = _usable(np.asarray(wrenches, dtype=float))
+    points = _distinct(np.asarray(wrenches, dtype=float))
     if points is None:
         return 0.0
+    # The flat test (an SVD, the dearest call of a grasp whose caches are cold) is asked only
+    # where its answer matters: before Qhull sees the points, and where epsilon comes out
+    # small enough to be a flat set's. Elsewhere the value is what it would be after it.
+    flat = functools.cache(lambda: _flat(points))
     scale = float(np.abs(points).max())
     start = _start(points)
     try:
         try:
-            return _expanding_epsilon(points, start, scale)
+            epsilon = _expanding_epsilon(points, start, scale, flat)
         except _Inconsistent:
-            return _rebuilt_epsilon(points, start, 1e-12 * scale)
+            if flat():
+                return 0.0
+            epsilon = _rebuilt_epsilon(points, start, 1e-12 * scale)
+    except _Flat:
+        return 0.0
     except QhullError:
-        return _full_hull_epsilon(points)
+        if flat():
+            return 0.0
+        epsilon = _full_hull_epsilon(points)
+    if epsilon <= _NOT_FLAT_ABOVE * max(1.0, scale) and flat():
+        return 0.0
+    return epsilon
 
 
 def ferrari_canny(points, normals, center, mu, *, edges=8, length=None,

@@ -62,6 +62,32 @@ def test_degenerate_finite_input_gives_zero_and_never_raises():
     assert ferrari_canny(np.zeros((4, 3)), np.eye(3)[[0, 1, 2, 0]], [0, 0, 0], 0.5) == 0.0
 
 
+def test_the_flat_test_runs_only_where_its_answer_matters(monkeypatch):
+    """A force-closure grasp whose start simplex stands skips the SVD and gets the full hull's
+    value; a flat set (one contact's wrenches, two contacts') is still 0, asked once."""
+    import grasp.quality as quality
+
+    asked = []
+    flat = quality._flat
+    monkeypatch.setattr(quality, "_flat", lambda unique: asked.append(1) or flat(unique))
+    rng = np.random.default_rng(5)
+    skipped = 0
+    for _ in range(10):
+        points, normals, center, mu = random_contacts(rng, 10)
+        wrenches, _ = primitive_wrenches(points, normals, center, mu)
+        asked.clear()
+        reference = hull_epsilon(wrenches)  # (which asks it once itself)
+        asked.clear()
+        assert ferrari_canny(points, normals, center, mu) == pytest.approx(reference, abs=1e-9)
+        skipped += reference > 1e-3 and not asked
+    assert skipped >= 5
+    for points, normals in (([[0.01, 0, 0]], [[-1, 0, 0]]),
+                            ([[0.01, 0, 0], [-0.01, 0, 0]], [[-1, 0, 0], [1, 0, 0]])):
+        asked.clear()
+        assert ferrari_canny(points, normals, [0, 0, 0], 0.5) == 0.0
+        assert len(asked) == 1
+
+
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_nan_or_infinite_input_raises(bad):
     points = np.array([[0.03, 0, 0.05], [-0.03, 0, 0.05]])
