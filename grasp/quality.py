@@ -373,9 +373,9 @@ class _ExpandingHull:
             # plane through the facet's own corners instead.
             off = ~(residual.max(axis=1) <= self.tol)
             planes[off] = self._plane_through(corners[off], k[off])
-        flat = self.partners.reshape(-1)  # a view
-        flat[facing] = new = 6 * c + slot  # across the horizon: each slot names the other
-        flat[new] = facing
+        partner = self.partners.reshape(-1)  # a view: each slot's partner, flat
+        partner[facing] = new = 6 * c + slot  # across the horizon: each slot names the other
+        partner[new] = facing
         # The new facets meet each other across the ridges through j: pair them by key. Each
         # key's low bits are replaced by its slot's place (row * 6 + slot), so that one sort
         # of the keys puts the two slots of a ridge side by side and says which they are.
@@ -393,8 +393,8 @@ class _ExpandingHull:
             raise _Inconsistent("the new facets do not close up")
         ordered &= place
         ordered += 6 * c
-        flat[ordered] = ordered.take(_SWAPPED[:5 * h] if 5 * h <= len(_SWAPPED) else
-                                     np.arange(5 * h) ^ 1)  # each slot names the other
+        partner[ordered] = ordered.take(_SWAPPED[:5 * h] if 5 * h <= len(_SWAPPED) else
+                                        np.arange(5 * h) ^ 1)  # each slot names the other
         self.planes[seen, 6] = np.inf
         self.count = c + h
 
