@@ -234,6 +234,16 @@ _OTHERS = np.array([[j for j in range(7) if j != i] for i in range(7)])
 _SIMPLEX_PARTNERS = 6 * _OTHERS + np.arange(7)[:, None] - (np.arange(7)[:, None] > _OTHERS)
 _PLACES = np.arange(6 * 8192)  # slot places, kept: slices of it cost less than aranges
 _SWAPPED = _PLACES ^ 1  # 1, 0, 3, 2, ...: each pair's other member
+
+
+def _places(count):
+    """0, 1, ..., count − 1 (a slice of the kept range where it reaches)."""
+    return _PLACES[:count] if count <= len(_PLACES) else np.arange(count)
+
+
+def _swapped(count):
+    """1, 0, 3, 2, ... to count (a slice of the kept one where it reaches)."""
+    return _SWAPPED[:count] if count <= len(_SWAPPED) else np.arange(count) ^ 1
 _NOT_A_KEY = np.iinfo(np.int64).max
 _CHUNK = 2048  # facets checked at a time (mostly all): the check's arrays stay small
 
@@ -353,7 +363,7 @@ class _ExpandingHull:
             self._grow(c + h)
         # New facet i (row c + i) is f's corners with corner k replaced by j: its slot k (flat,
         # slot[i] of the new rows) is the horizon ridge.
-        slot = (_PLACES[:6 * h:6] if 6 * h <= len(_PLACES) else np.arange(0, 6 * h, 6)) + k
+        slot = _places(6 * h)[::6] + k
         vertices = self.vertices[c:c + h]  # (written in place: mode="clip" takes unbuffered)
         self.vertices.take(f, axis=0, out=vertices, mode="clip")
         # f and g share only the horizon ridge: their corners off it differ (the same corners
@@ -385,7 +395,7 @@ class _ExpandingHull:
         bits = (6 * h).bit_length()
         place = (1 << bits) - 1
         keys &= ~place
-        keys |= _PLACES[:6 * h] if 6 * h <= len(_PLACES) else np.arange(6 * h)
+        keys |= _places(6 * h)
         keys.sort()
         ordered = keys[:5 * h]
         # Paired keys differ in their low bits only.
@@ -393,8 +403,7 @@ class _ExpandingHull:
             raise _Inconsistent("the new facets do not close up")
         ordered &= place
         ordered += 6 * c
-        partner[ordered] = ordered.take(_SWAPPED[:5 * h] if 5 * h <= len(_SWAPPED) else
-                                        np.arange(5 * h) ^ 1)  # each slot names the other
+        partner[ordered] = ordered.take(_swapped(5 * h))  # each slot names the other
         self.planes[seen, 6] = np.inf
         self.count = c + h
 
