@@ -17,11 +17,12 @@ a decision reads the state after that decision's plant step (the plant's unrestr
 comes first), where nothing asks for epsilon, so it does not pay for a hull.
 """
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import QueryObject
+from pydrake.geometry import QueryObject, Role
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from grasp import contacts, hand
@@ -52,6 +53,10 @@ class GraspQualitySystem(LeafSystem):
         self._p_BoBcm_B = np.asarray(object_body.default_com(), dtype=float)
         self._length = float(length_m)
         self._edges = edges
+        # Each (hand geometry, object geometry) pair's friction, read once for the proximity
+        # properties of `_friction_version` (a trial's draw assigns new ones, a new version):
+        # a pure memo of what the inspector gives, the same for every context that shares it.
+        self._friction_version, self._frictions = None, {}
         self._contact_port = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate())
         self._object_port = self.DeclareVectorInputPort(name="object_state",
@@ -96,13 +101,27 @@ class GraspQualitySystem(LeafSystem):
             _, p_WOcm, _ = object_motion(self._object_port.Eval(context), self._p_BoBcm_B)
             epsilon = ferrari_canny(
                 np.array([c.p_WC for c in on_object]), np.array([c.nhat_W for c in on_object]),
-                p_WOcm, np.array([contacts.combined_friction(inspector, c.hand_geometry,
-                                                             c.other_geometry)
-                                  for c in on_object]),
+                p_WOcm, self._friction(inspector, on_object),
                 edges=self._edges, length=self._length,
                 patch_radii=np.array([c.patch_radius_m for c in on_object]))
         abstract_value.set_value(QualityReading(epsilon=epsilon, segments=touching.segments,
                                                 contacts=on_object))
+
+    def _friction(self, inspector, on_object) -> np.ndarray:
+        """Each contact's friction as the plant combines it (contacts.combined_friction)."""
+        version = inspector.geometry_version()
+        if self._friction_version is None or \
+                not version.IsSameAs(self._friction_version, Role.kProximity):
+            self._friction_version, self._frictions = copy.copy(version), {}
+        frictions = self._frictions
+        values = []
+        for c in on_object:
+            pair = (c.hand_geometry, c.other_geometry)
+            mu = frictions.get(pair)
+            if mu is None:
+                mu = frictions[pair] = contacts.combined_friction(inspector, *pair)
+            values.append(mu)
+        return np.array(values)
 
     def _calc_epsilon(self, context, output):
         output.SetAtIndex(0, self.reading(context).epsilon)

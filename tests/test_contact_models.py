@@ -147,6 +147,32 @@ def test_quality_reads_every_pad_contact():
     assert grasp.diagram.GetOutputPort("contact_flags").Eval(context).sum() == len(per_segment)
 
 
+def test_epsilon_follows_the_friction_a_trial_draws_in_the_same_context():
+    """The quality keeps each contact pair's friction between decisions; a trial's draw
+    (new proximity properties in the context) must be read at once, not the kept value."""
+    grasp, simulator, on_box = held_box("point")
+    context = simulator.get_mutable_context()
+    epsilon = grasp.diagram.GetOutputPort("epsilon")
+    plant_context = grasp.plant.GetMyContextFromRoot(context)
+    p_WOcm = grasp.plant.EvalBodyPoseInWorld(plant_context, grasp.object_body) \
+        .multiply(grasp.object_body.default_com())
+
+    def expected():
+        inspector = grasp.scene_graph.get_query_output_port().Eval(
+            grasp.scene_graph.GetMyContextFromRoot(context)).inspector()
+        mu = [combined_friction(inspector, c.hand_geometry, c.other_geometry) for c in on_box]
+        return ferrari_canny(np.array([c.p_WC for c in on_box]),
+                             np.array([c.nhat_W for c in on_box]), p_WOcm, np.array(mu),
+                             length=grasp.object_length_m), mu
+
+    before, mu_before = expected()
+    assert epsilon.Eval(context)[0] == before > 0
+    grasp.set_hand_object_friction(context, 0.3)
+    after, mu_after = expected()
+    assert mu_after == pytest.approx([0.3] * len(on_box)) and mu_before[0] > 0.3
+    assert epsilon.Eval(context)[0] == after < before
+
+
 def test_the_palm_rests_on_a_flat_top_at_several_points_each_pressing_by_its_depth():
     # The palm's box alone meets a flat face at one point, which jumped from edge to edge: a
     # rod pressed flat against it rocked at 2-7 rad/s, read as separating, and the palm sank
