@@ -234,6 +234,8 @@ _OTHERS = np.array([[j for j in range(7) if j != i] for i in range(7)])
 _SIMPLEX_PARTNERS = 6 * _OTHERS + np.arange(7)[:, None] - (np.arange(7)[:, None] > _OTHERS)
 _PLACES = np.arange(6 * 8192)  # slot places, kept: slices of it cost less than aranges
 _SWAPPED = _PLACES ^ 1  # 1, 0, 3, 2, ...: each pair's other member
+_NOT_A_KEY = np.iinfo(np.int64).max
+_CHUNK = 2048  # facets checked at a time (mostly all): the check's arrays stay small
 
 
 def _places(count):
@@ -244,8 +246,6 @@ def _places(count):
 def _swapped(count):
     """1, 0, 3, 2, ... to count (a slice of the kept one where it reaches)."""
     return _SWAPPED[:count] if count <= len(_SWAPPED) else np.arange(count) ^ 1
-_NOT_A_KEY = np.iinfo(np.int64).max
-_CHUNK = 2048  # facets checked at a time (mostly all): the check's arrays stay small
 
 
 class _Inconsistent(Exception):
